@@ -1,0 +1,35 @@
+//! Air brake (ch. 2.3.3, 4.2.4): a friction torque on every wheelset, scheduled on speed.
+
+/// Air-brake schedule: zero above `on_below_kmh`, rising linearly to `torque_nm` at
+/// `full_at_kmh`, constant to the stop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AirBrake {
+    /// Speed below which the brake starts to apply (km/h). Ch. 4.2.4: 15 (ch. 4.3: 22).
+    pub on_below_kmh: f64,
+    /// Speed at and below which it gives its full torque (km/h). Ch. 4.2.4: 5 (ch. 4.3: 12).
+    pub full_at_kmh: f64,
+    /// Full torque per wheelset (N·m). Ch. 4.2.4: 5,000.
+    pub torque_nm: f64,
+}
+
+impl Default for AirBrake {
+    fn default() -> Self {
+        Self { on_below_kmh: 15.0, full_at_kmh: 5.0, torque_nm: 5000.0 }
+    }
+}
+
+impl AirBrake {
+    /// Scheduled torque magnitude at a forward speed (N·m) and its derivative in speed
+    /// (N·m·s/m).
+    pub fn schedule(&self, speed_mps: f64) -> (f64, f64) {
+        let v = speed_mps * 3.6;
+        if v >= self.on_below_kmh {
+            (0.0, 0.0)
+        } else if v <= self.full_at_kmh {
+            (self.torque_nm, 0.0)
+        } else {
+            let span = self.on_below_kmh - self.full_at_kmh;
+            (self.torque_nm * (self.on_below_kmh - v) / span, -self.torque_nm / span * 3.6)
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! Kalker's empirical creep force reduced to the longitudinal direction (eq 2.10–2.12,
+//! Table 2.3), with the lock-up criterion of eq 2.13.
+
+use super::{interp, Ellipse};
+
+/// Table 2.3: Kalker's normalized longitudinal coefficient φ against the ellipse ratio, for
+/// σ = ν = 1/4 and 1/2. Ratio g = a/b ≤ 1 in the upper half, b/a ≤ 1 in the lower half; the
+/// row is indexed here by b/a over (0, 5] so one table covers both.
+const PHI_QUARTER: [(f64, f64); 9] = [
+    (0.2, 0.3633),
+    (0.4, 0.4933),
+    (0.6, 0.5645),
+    (0.8, 0.6086),
+    (1.0, 0.638_136), // (4 − 3σ)π/16 at σ = 1/4
+    (1.25, 0.6633),   // a/b = 0.8
+    (1.666_666_666_666_666_7, 0.6893),
+    (2.5, 0.7151),
+    (5.0, 0.7377),
+];
+const PHI_HALF: [(f64, f64); 9] = [
+    (0.2, 0.3171),
+    (0.4, 0.4112),
+    (0.6, 0.4549),
+    (0.8, 0.4779),
+    (1.0, 0.490_874), // (4 − 3σ)π/16 at σ = 1/2
+    (1.25, 0.5000),
+    (1.666_666_666_666_666_7, 0.5066),
+    (2.5, 0.5096),
+    (5.0, 0.5068),
+];
+
+/// Kalker's φ for an ellipse with semi-axes (a, b) and Poisson's ratio ν, interpolated in b/a
+/// and linearly in ν between the σ = 1/4 and σ = 1/2 columns.
+pub fn kalker_phi(a: f64, b: f64, nu: f64) -> f64 {
+    let ratio = b / a;
+    let q = interp(&PHI_QUARTER, ratio);
+    let h = interp(&PHI_HALF, ratio);
+    q + (h - q) * (nu - 0.25) / 0.25
+}
+
+/// Normalized creep force f(τ) of eq 2.12 (`|F_cr|/(μN)`), with its derivative df/dτ.
+/// f is C¹ at τ = 1 (f' → 0 from below), so saturation needs no special case in a Jacobian.
+pub fn normalized_creep(tau: f64) -> (f64, f64) {
+    if tau >= 1.0 {
+        return (1.0, 0.0);
+    }
+    let s = (1.0 - tau * tau).sqrt();
+    let ac = tau.acos();
+    let f = 1.5 * tau * ac + 1.0 - (1.0 + 0.5 * tau * tau) * s;
+    let df = 1.5 * ac - 1.5 * tau * s;
+    (f, df)
+}
+
+/// Creep force on one wheel and what it takes to differentiate it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CreepForce {
+    /// Longitudinal creep force on the wheel, F_cr (N); negative (backward) while braking.
+    pub force_n: f64,
+    /// Normalized creep force F_cr/(μN) as a magnitude (-).
+    pub normalized: f64,
+    /// ∂F_cr/∂ξ (N per unit creepage).
+    pub d_force_d_creepage: f64,
+    /// ∂F_cr/∂N at fixed creepage (-).
+    pub d_force_d_load: f64,
+    /// ∂F_cr/∂μ at fixed creepage and load (N).
+    pub d_force_d_mu: f64,
+}
+
+/// Kalker's empirical creep force on one wheel at creepage ξ (positive while braking), wheel
+/// normal load N (N) and adhesion μ: `F_cr = −sign(ξ)·μ·N·f(τ)`, `τ = π a b G |ξ| / (3 μ N φ)`.
+pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64) -> CreepForce {
+    let n = wheel_load_n.max(1.0);
+    let (a, b) = ellipse.semi_axes_m(n);
+    let phi = kalker_phi(a, b, ellipse.poisson_ratio);
+    // a·b ∝ N^(2/3), so the stiffness k = πabG/(3φ) ∝ N^(2/3) (φ depends on b/a only).
+    let k = std::f64::consts::PI * a * b * ellipse.shear_modulus_pa / (3.0 * phi);
+    let tau = k * creepage.abs() / (mu * n);
+    let (f, df) = normalized_creep(tau);
+    let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };
+    let force = -sign * mu * n * f;
+    // ∂F/∂ξ = −μN f'(τ) · k/(μN) · sign·sign = −k f'(τ) (for either sign of ξ).
+    let d_xi = -k * df;
+    // ∂τ/∂N = τ·(2/3 − 1)/N; ∂(μ N f)/∂N = μ f + μ N f' ∂τ/∂N.
+    let d_n = -sign * mu * (f + df * tau * (-1.0 / 3.0));
+    // ∂(μ f)/∂μ = f + μ f' ∂τ/∂μ = f − f'τ.
+    let d_mu = -sign * n * (f - df * tau);
+    CreepForce { force_n: force, normalized: f, d_force_d_creepage: d_xi, d_force_d_load: d_n, d_force_d_mu: d_mu }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::contact::ContactGeometry;
+
+    #[test]
+    fn normalized_creep_shape() {
+        assert_eq!(normalized_creep(0.0).0, 0.0);
+        assert!((normalized_creep(1.0).0 - 1.0).abs() < 1e-15);
+        // Monotone, slope 3π/4 at the origin.
+        assert!((normalized_creep(0.0).1 - 3.0 * std::f64::consts::PI / 4.0).abs() < 1e-12);
+        let mut last = 0.0;
+        for i in 1..=100 {
+            let (f, _) = normalized_creep(i as f64 / 100.0);
+            assert!(f > last);
+            last = f;
+        }
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences() {
+        let e = ContactGeometry::default().ellipse();
+        for &(xi, n, mu) in &[(0.001, 150e3, 0.3), (0.004, 120e3, 0.2), (-0.002, 160e3, 0.4), (0.02, 150e3, 0.1)] {
+            let c = creep_force(&e, xi, n, mu);
+            let h = 1e-8;
+            let fd = (creep_force(&e, xi + h, n, mu).force_n - creep_force(&e, xi - h, n, mu).force_n) / (2.0 * h);
+            assert!((fd - c.d_force_d_creepage).abs() <= 1e-5 * fd.abs().max(1.0), "{fd} vs {}", c.d_force_d_creepage);
+            let hn = 1.0;
+            let fdn = (creep_force(&e, xi, n + hn, mu).force_n - creep_force(&e, xi, n - hn, mu).force_n) / (2.0 * hn);
+            assert!((fdn - c.d_force_d_load).abs() <= 1e-5 * fdn.abs().max(1e-3), "{fdn} vs {}", c.d_force_d_load);
+            let hm = 1e-7;
+            let fdm = (creep_force(&e, xi, n, mu + hm).force_n - creep_force(&e, xi, n, mu - hm).force_n) / (2.0 * hm);
+            assert!((fdm - c.d_force_d_mu).abs() <= 1e-4 * fdm.abs().max(1.0), "{fdm} vs {}", c.d_force_d_mu);
+        }
+    }
+
+    #[test]
+    fn saturates_at_mu_n() {
+        let e = ContactGeometry::default().ellipse();
+        let c = creep_force(&e, 0.5, 150e3, 0.25);
+        assert!((c.force_n + 0.25 * 150e3).abs() < 1e-6);
+        assert_eq!(c.normalized, 1.0);
+    }
+}

@@ -1,0 +1,35 @@
+//! The physics and control engine: plain Rust, no async, no I/O, no global state.
+//!
+//! | dissertation | module |
+//! |---|---|
+//! | ch. 3, eq 3.1–3.14: carbody, bogie, wheelset equations | [`model::full`] |
+//! | Table 4.1 parameters | [`vehicle`] |
+//! | eq 2.2–2.7, Table 2.1: Hertz ellipse | [`contact::hertz`] |
+//! | eq 2.10–2.13, Table 2.3: Kalker creep, lock-up | [`contact::kalker`] |
+//! | eq 2.21, 4.2–4.5: Davis resistance | [`resistance`] |
+//! | eq 2.22: curve resistance, grade | [`track`] |
+//! | eq 3.7, 3.8: couplers | [`coupler`] |
+//! | ch. 2.3.2, 4.2.3, 5.3.1: DC and AC dynamic brakes | [`brakes::dynamic`] |
+//! | ch. 2.3.3, 4.2.4: air brake | [`brakes::air`] |
+//! | integration | [`solver`] |
+//! | stopping distance, envelope, lock-up | [`predict`] |
+
+pub mod adhesion;
+pub mod brakes;
+pub mod contact;
+pub mod coupler;
+pub mod model;
+pub mod predict;
+pub mod prediction;
+pub mod resistance;
+pub mod scenario;
+pub mod solver;
+pub mod track;
+pub mod vehicle;
+
+pub use predict::{predict, Budget, EngineError};
+pub use prediction::Prediction;
+pub use scenario::Scenario;
+
+/// Version of the model and numerics; part of every cache key and reported in predictions.
+pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m1");

@@ -1,0 +1,29 @@
+//! Shared pieces of the force evaluation: accumulating a force into rates and Jacobian rows.
+
+use crate::engine::solver::Jacobian;
+
+/// Where rates and Jacobian entries go during one evaluation.
+pub struct Sink<'a> {
+    /// Rates of the u block.
+    pub dudt: &'a mut [f64],
+    /// Jacobian, when asked for.
+    pub jac: Option<&'a mut Jacobian>,
+}
+
+impl Sink<'_> {
+    /// Applies force `f` to rows `targets` (row, coefficient = lever/mass) with the force's
+    /// partials `(column of y, ∂f/∂y)`.
+    #[inline]
+    pub fn apply(&mut self, targets: &[(usize, f64)], f: f64, partials: &[(usize, f64)]) {
+        for &(r, c) in targets {
+            self.dudt[r] += c * f;
+        }
+        if let Some(j) = self.jac.as_deref_mut() {
+            for &(r, c) in targets {
+                for &(col, d) in partials {
+                    j.add(r, col, c * d);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,552 @@
+//! The multibody longitudinal train of chapter 3 (eq 3.1–3.14).
+//!
+//! Per vehicle: carbody x, z, θ (eq 3.5); front and rear bogie x, z, θ (eq 3.11, 3.12); 2k
+//! wheelsets with x and spin ω (eq 3.14), z tied to the rail. Vertical coordinates are
+//! deviations from static equilibrium, so every spring starts at its static preload and
+//! gravity drops out of the z equations (physics.md §1).
+
+use super::forces::Sink;
+use super::{Observation, TrainModel, WorkTerms};
+use crate::engine::adhesion::Adhesion;
+use crate::engine::brakes::MotorKind;
+use crate::engine::contact::{creep_force, Ellipse};
+use crate::engine::coupler::CouplerParams;
+use crate::engine::resistance::RollingResistance;
+use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
+use crate::engine::solver::{Jacobian, System};
+use crate::engine::track::Track;
+use crate::engine::vehicle::{VehicleKind, VehicleParams};
+
+// Local position indices within a vehicle; velocity indices are the same, then ω.
+const XC: usize = 0;
+const ZC: usize = 1;
+const TC: usize = 2;
+const fn xb(b: usize) -> usize {
+    3 + 3 * b
+}
+const fn zb(b: usize) -> usize {
+    4 + 3 * b
+}
+const fn tb(b: usize) -> usize {
+    5 + 3 * b
+}
+const fn xw(q: usize) -> usize {
+    9 + q
+}
+
+/// Number of energy-audit states when enabled: brakes, resistance, creep, dampers.
+const AUDIT: usize = 4;
+
+/// One vehicle's constants and its place in the state vector.
+#[derive(Clone, Debug)]
+struct Car {
+    p: VehicleParams,
+    nws: usize,
+    p_off: usize,
+    u_off: usize,
+    /// Initial track position of the carbody centre (m).
+    x0_m: f64,
+    /// Static normal load of each axle (N).
+    n0_n: f64,
+    /// Static mass on each wheelset for the Davis formula (t).
+    w_ws_t: f64,
+    /// Aerodynamic coefficient D (N·s²/m²), zero without drag.
+    drag: f64,
+}
+
+impl Car {
+    fn np(&self) -> usize {
+        9 + self.nws
+    }
+    fn om(&self, q: usize) -> usize {
+        9 + self.nws + q
+    }
+}
+
+/// The chapter-3 model of a scenario.
+pub struct FullModel {
+    cars: Vec<Car>,
+    n_pos: usize,
+    n: usize,
+    rate: Vec<usize>,
+    audit_off: Option<usize>,
+    ellipse: Ellipse,
+    adhesion: Adhesion,
+    track: Track,
+    level: bool,
+    coupler: CouplerParams,
+    rolling: RollingResistance,
+    scenario: Scenario,
+    eps_coulomb: f64,
+    momentum: Vec<(usize, f64)>,
+    breakpoints: Vec<f64>,
+}
+
+impl FullModel {
+    /// Lays out the state vector and fixes every constant.
+    pub fn new(s: &Scenario) -> Self {
+        let centres = s.vehicle_centres_m();
+        let mut cars = Vec::with_capacity(s.vehicles.len());
+        let (mut p_off, mut u_off) = (0, 0);
+        for (v, &x0) in s.vehicles.iter().zip(&centres) {
+            let nws = v.axles();
+            let car = Car {
+                p: v.clone(),
+                nws,
+                p_off,
+                u_off,
+                x0_m: x0,
+                n0_n: v.static_axle_load_n(GRAVITY_MPS2),
+                w_ws_t: v.total_mass_kg() / 1000.0 / nws as f64,
+                drag: if s.model.aero_drag {
+                    s.model.resistance.drag_coefficient_ns2_per_m2(v.drag_coefficient, v.frontal_area_m2)
+                } else {
+                    0.0
+                },
+            };
+            p_off += 9 + nws;
+            u_off += 9 + 2 * nws;
+            cars.push(car);
+        }
+        let n_pos = p_off;
+        let audit_off = s.model.energy_audit.then_some(u_off);
+        let n_u = u_off + if s.model.energy_audit { AUDIT } else { 0 };
+        let mut rate = vec![0; n_pos];
+        for c in &cars {
+            for j in 0..c.np() {
+                rate[c.p_off + j] = c.u_off + j;
+            }
+        }
+        let mut momentum = Vec::new();
+        let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();
+        for c in &cars {
+            let base = n_pos + c.u_off;
+            momentum.push((base + XC, c.p.carbody_mass_kg / total));
+            for b in 0..2 {
+                momentum.push((base + xb(b), c.p.bogie_mass_kg / total));
+            }
+            for q in 0..c.nws {
+                momentum.push((base + xw(q), c.p.wheelset_mass_kg / total));
+            }
+        }
+        let mut breakpoints: Vec<f64> = s.braking.application.breakpoints().to_vec();
+        breakpoints.extend(s.adhesion.time_breakpoints());
+        let level = s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty();
+        Self {
+            cars,
+            n_pos,
+            n: n_pos + n_u,
+            rate,
+            audit_off,
+            ellipse: s.model.contact.ellipse(),
+            adhesion: s.adhesion.clone(),
+            track: s.track.clone(),
+            level,
+            coupler: s.model.coupler,
+            rolling: s.model.resistance.rolling(),
+            scenario: s.clone(),
+            eps_coulomb: s.model.low_speed_mps / 10.0,
+            momentum,
+            breakpoints,
+        }
+    }
+
+    fn v_low(&self) -> f64 {
+        self.scenario.model.low_speed_mps
+    }
+
+    /// Dynamic-brake torque on a locomotive axle at spin ω and time t (N·m, opposing
+    /// rotation) and dτ/dω.
+    fn dynamic_torque(&self, t: f64, omega: f64, r0: f64) -> (f64, f64) {
+        let b = &self.scenario.braking;
+        let cmd = b.application.factor(t) * b.control.notch_fraction();
+        if cmd == 0.0 {
+            return (0.0, 0.0);
+        }
+        match b.motor {
+            MotorKind::Dc => {
+                let (tq, dv) = b.dc.available_torque(omega * r0);
+                (cmd * tq, cmd * dv * r0)
+            }
+            MotorKind::Ac => {
+                let (tq, dw) = b.ac.available_torque(omega, r0);
+                (cmd * tq, cmd * dw)
+            }
+        }
+    }
+
+    /// Air-brake torque (N·m, opposing rotation) with ∂/∂ω and ∂/∂V.
+    fn air_torque(&self, v: f64, omega: f64, r0: f64) -> (f64, f64, f64) {
+        match &self.scenario.braking.air_brake {
+            None => (0.0, 0.0, 0.0),
+            Some(ab) => {
+                let (tq, dtq) = ab.schedule(v);
+                let th = (omega * r0 / self.eps_coulomb).tanh();
+                (tq * th, tq * (1.0 - th * th) * r0 / self.eps_coulomb, dtq * th)
+            }
+        }
+    }
+
+    /// Regularized creepage ξ = (V − r0ω)/√(V² + v_low²) with ∂ξ/∂V and ∂ξ/∂ω.
+    fn creepage(&self, v: f64, omega: f64, r0: f64) -> (f64, f64, f64) {
+        let vl = self.v_low();
+        let d = (v * v + vl * vl).sqrt();
+        let num = v - r0 * omega;
+        (num / d, 1.0 / d - num * v / (d * d * d), -r0 / d)
+    }
+
+    /// Core evaluation shared by rates, Jacobian and observation.
+    fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
+        let np = self.n_pos;
+        let nc = self.cars.len();
+        let mut power = WorkTerms::default();
+        for (i, c) in self.cars.iter().enumerate() {
+            let p = &c.p;
+            let pp = |j: usize| c.p_off + j; // y index of position j
+            let uu = |j: usize| np + c.u_off + j; // y index of velocity j
+            let ur = |j: usize| c.u_off + j; // row index (u block) of rate j
+            let pos = |j: usize| y[pp(j)];
+            let vel = |j: usize| y[uu(j)];
+            let (mc, ic) = (p.carbody_mass_kg, p.carbody_pitch_inertia_kgm2);
+            let (mb, ib) = (p.bogie_mass_kg, p.bogie_pitch_inertia_kgm2);
+            let (mw, iw, r0) = (p.wheelset_mass_kg, p.wheelset_inertia_kgm2, p.wheel_radius_m);
+            let (l1, h1, h2, h3) =
+                (p.bogie_half_spacing_m, p.secondary_height_m, p.bogie_secondary_height_m, p.primary_height_m);
+            let (kxs, cxs) = (2.0 * p.secondary_stiffness_x_n_per_m, 2.0 * p.secondary_damping_x_ns_per_m);
+            let (kzs, czs) = (2.0 * p.secondary_stiffness_z_n_per_m, 2.0 * p.secondary_damping_z_ns_per_m);
+            let (kxp, cxp) = (2.0 * p.primary_stiffness_x_n_per_m, 2.0 * p.primary_damping_x_ns_per_m);
+            let (kzp, czp) = (2.0 * p.primary_stiffness_z_n_per_m, 2.0 * p.primary_damping_z_ns_per_m);
+            let k = p.axles_per_bogie;
+            for b in 0..2 {
+                let s = if b == 0 { 1.0 } else { -1.0 };
+                // Secondary x, eq 3.2/3.6: F_b = 2k_xs(x_c − x_b) + 2c_xs(ẋ_c − ẋ_b).
+                let e = pos(XC) - pos(xb(b));
+                let ed = vel(XC) - vel(xb(b));
+                let f = kxs * e + cxs * ed;
+                sink.apply(
+                    &[(ur(XC), -1.0 / mc), (ur(TC), h1 / ic), (ur(xb(b)), 1.0 / mb), (ur(tb(b)), h2 / ib)],
+                    f,
+                    &[(pp(XC), kxs), (pp(xb(b)), -kxs), (uu(XC), cxs), (uu(xb(b)), -cxs)],
+                );
+                power.dampers_j += cxs * ed * ed;
+                // Secondary z: R_b = 2k_zs(z_c ± l1θ_c − z_b) + 2c_zs(…).
+                let e = pos(ZC) + s * l1 * pos(TC) - pos(zb(b));
+                let ed = vel(ZC) + s * l1 * vel(TC) - vel(zb(b));
+                let f = kzs * e + czs * ed;
+                sink.apply(
+                    &[(ur(ZC), -1.0 / mc), (ur(TC), -s * l1 / ic), (ur(zb(b)), 1.0 / mb)],
+                    f,
+                    &[
+                        (pp(ZC), kzs),
+                        (pp(TC), kzs * s * l1),
+                        (pp(zb(b)), -kzs),
+                        (uu(ZC), czs),
+                        (uu(TC), czs * s * l1),
+                        (uu(zb(b)), -czs),
+                    ],
+                );
+                power.dampers_j += czs * ed * ed;
+                for j in 0..k {
+                    let q = b * k + j;
+                    let lam = p.axle_lever_m(j);
+                    // Primary x, eq 3.10: F_ws = 2k_xps(x_b − x_q) + 2c_xps(ẋ_b − ẋ_q); every
+                    // wheelset's force acts at h3 on the bogie pitch (physics.md §1).
+                    let e = pos(xb(b)) - pos(xw(q));
+                    let ed = vel(xb(b)) - vel(xw(q));
+                    let f = kxp * e + cxp * ed;
+                    sink.apply(
+                        &[(ur(xb(b)), -1.0 / mb), (ur(tb(b)), h3 / ib), (ur(xw(q)), 1.0 / mw)],
+                        f,
+                        &[(pp(xb(b)), kxp), (pp(xw(q)), -kxp), (uu(xb(b)), cxp), (uu(xw(q)), -cxp)],
+                    );
+                    power.dampers_j += cxp * ed * ed;
+                    // Primary z: R_q = 2k_zps(z_b + λθ_b) + 2c_zps(ż_b + λθ̇_b), z_ws = 0.
+                    let ez = pos(zb(b)) + lam * pos(tb(b));
+                    let ezd = vel(zb(b)) + lam * vel(tb(b));
+                    let rq = kzp * ez + czp * ezd;
+                    let r_partials =
+                        [(pp(zb(b)), kzp), (pp(tb(b)), kzp * lam), (uu(zb(b)), czp), (uu(tb(b)), czp * lam)];
+                    sink.apply(&[(ur(zb(b)), -1.0 / mb), (ur(tb(b)), -lam / ib)], rq, &r_partials);
+                    power.dampers_j += czp * ezd * ezd;
+                    // Wheelset, eq 3.13/3.14: N = N0 + R_q; creep on both wheels.
+                    let n_axle = c.n0_n + rq;
+                    let v = vel(xw(q));
+                    let om = y[np + c.u_off + c.om(q)];
+                    let track_x = c.x0_m + p.wheelset_offset_m(q) + pos(xw(q));
+                    let ad = self.adhesion.at(t, track_x, v);
+                    let (xi, dxi_v, dxi_w) = self.creepage(v, om, r0);
+                    let cf = creep_force(&self.ellipse, xi, 0.5 * n_axle, ad.mu);
+                    let d_mu = cf.d_force_d_mu;
+                    let dfn = 0.5 * cf.d_force_d_load;
+                    let omr = ur(c.om(q));
+                    sink.apply(
+                        &[(ur(xw(q)), 2.0 / mw), (omr, -2.0 * r0 / iw)],
+                        cf.force_n,
+                        &[
+                            (uu(xw(q)), cf.d_force_d_creepage * dxi_v + d_mu * ad.d_speed),
+                            (np + c.u_off + c.om(q), cf.d_force_d_creepage * dxi_w),
+                            (pp(xw(q)), d_mu * ad.d_position),
+                            (r_partials[0].0, dfn * r_partials[0].1),
+                            (r_partials[1].0, dfn * r_partials[1].1),
+                            (r_partials[2].0, dfn * r_partials[2].1),
+                            (r_partials[3].0, dfn * r_partials[3].1),
+                        ],
+                    );
+                    // Creep power on translation and spin: 2F(V − r0ω) ≤ 0.
+                    power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
+                    // Rolling resistance, eq 4.3 / AREMA, once per wheelset (M_rr = 0).
+                    let (frr, dfrr) = self.rolling.force(c.w_ws_t, v, self.eps_coulomb);
+                    sink.apply(&[(ur(xw(q)), -1.0 / mw)], frr, &[(uu(xw(q)), dfrr)]);
+                    power.resistance_j += frr * v;
+                    // Brake torques on the spin equation.
+                    let (tdb, dtdb) =
+                        if p.kind == VehicleKind::Locomotive { self.dynamic_torque(t, om, r0) } else { (0.0, 0.0) };
+                    let (tab, dtab_w, dtab_v) = self.air_torque(v, om, r0);
+                    sink.apply(
+                        &[(omr, -1.0 / iw)],
+                        tdb + tab,
+                        &[(np + c.u_off + c.om(q), dtdb + dtab_w), (uu(xw(q)), dtab_v)],
+                    );
+                    power.brakes_j += (tdb + tab) * om;
+                    if let Some(o) = obs.as_deref_mut() {
+                        o.normalized_creep[i][q] = cf.normalized;
+                        o.creepage[i][q] = (v - r0 * om) / v.abs().max(self.v_low());
+                        o.axle_load_n[i][q] = n_axle;
+                        o.mu[i][q] = ad.mu;
+                        o.dynamic_torque_nm[i][q] = tdb;
+                        o.air_torque_nm[i][q] = tab;
+                        if i == 0 && q == 0 {
+                            let b = &self.scenario.braking;
+                            match b.motor {
+                                MotorKind::Dc => o.motor_current_a = Some(tdb / b.dc.axle_torque_per_amp()),
+                                MotorKind::Ac => {
+                                    o.excitation_frequency_hz = Some(b.ac.excitation_frequency_hz(tdb, om))
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            // Aerodynamic drag on the carbody (eq 3.1, 4.5).
+            if c.drag > 0.0 {
+                let v = vel(XC);
+                sink.apply(&[(ur(XC), -1.0 / mc)], c.drag * v * v.abs(), &[(uu(XC), 2.0 * c.drag * v.abs())]);
+                power.resistance_j += c.drag * v * v.abs() * v;
+            }
+            // Grade and curvature under each body.
+            if !self.level {
+                let mut body = |j: usize, offset: f64, m: f64, sink: &mut Sink| {
+                    let (f, df) = self.track.force_at(c.x0_m + offset + pos(j), m, GRAVITY_MPS2);
+                    sink.apply(&[(ur(j), -1.0 / m)], f, &[(pp(j), df)]);
+                    power.resistance_j += f * vel(j);
+                };
+                body(XC, 0.0, mc, sink);
+                body(xb(0), l1, mb, sink);
+                body(xb(1), -l1, mb, sink);
+                for q in 0..c.nws {
+                    body(xw(q), p.wheelset_offset_m(q), mw, sink);
+                }
+            }
+            // Coupler to the next carbody (eq 3.7/3.8), pitching both at h4.
+            if i + 1 < nc {
+                let d_car = &self.cars[i + 1];
+                let pn = |j: usize| d_car.p_off + j;
+                let un = |j: usize| np + d_car.u_off + j;
+                let d = pos(XC) - y[pn(XC)];
+                let dd = vel(XC) - y[un(XC)];
+                let cp = self.coupler.force(d, dd);
+                let dp = &d_car.p;
+                sink.apply(
+                    &[
+                        (ur(XC), -1.0 / mc),
+                        (ur(TC), p.coupler_height_m / ic),
+                        (d_car.u_off + XC, 1.0 / dp.carbody_mass_kg),
+                        (d_car.u_off + TC, -dp.coupler_height_m / dp.carbody_pitch_inertia_kgm2),
+                    ],
+                    cp.force_n,
+                    &[(pp(XC), cp.d_disp), (pn(XC), -cp.d_disp), (uu(XC), cp.d_rate), (un(XC), -cp.d_rate)],
+                );
+                power.dampers_j += cp.damper_power_w;
+                if let Some(o) = obs.as_deref_mut() {
+                    o.coupler_force_n[i] = cp.force_n;
+                }
+            }
+        }
+        if let Some(a) = self.audit_off {
+            sink.dudt[a] += power.brakes_j;
+            sink.dudt[a + 1] += power.resistance_j;
+            sink.dudt[a + 2] += power.creep_j;
+            sink.dudt[a + 3] += power.dampers_j;
+        }
+    }
+
+    fn blank_observation(&self) -> Observation {
+        let axles: Vec<Vec<f64>> = self.cars.iter().map(|c| vec![0.0; c.nws]).collect();
+        Observation {
+            normalized_creep: axles.clone(),
+            creepage: axles.clone(),
+            axle_load_n: axles.clone(),
+            mu: axles.clone(),
+            dynamic_torque_nm: axles.clone(),
+            air_torque_nm: axles,
+            coupler_force_n: vec![0.0; self.cars.len().saturating_sub(1)],
+            ..Observation::default()
+        }
+    }
+
+    fn energies(&self, y: &[f64]) -> (f64, f64) {
+        let np = self.n_pos;
+        let (mut ke, mut pe) = (0.0, 0.0);
+        for (i, c) in self.cars.iter().enumerate() {
+            let p = &c.p;
+            let pos = |j: usize| y[c.p_off + j];
+            let vel = |j: usize| y[np + c.u_off + j];
+            ke += 0.5 * p.carbody_mass_kg * (vel(XC).powi(2) + vel(ZC).powi(2))
+                + 0.5 * p.carbody_pitch_inertia_kgm2 * vel(TC).powi(2);
+            for b in 0..2 {
+                ke += 0.5 * p.bogie_mass_kg * (vel(xb(b)).powi(2) + vel(zb(b)).powi(2))
+                    + 0.5 * p.bogie_pitch_inertia_kgm2 * vel(tb(b)).powi(2);
+                let s = if b == 0 { 1.0 } else { -1.0 };
+                pe += p.secondary_stiffness_x_n_per_m * (pos(XC) - pos(xb(b))).powi(2);
+                pe += p.secondary_stiffness_z_n_per_m
+                    * (pos(ZC) + s * p.bogie_half_spacing_m * pos(TC) - pos(zb(b))).powi(2);
+                for j in 0..p.axles_per_bogie {
+                    let q = b * p.axles_per_bogie + j;
+                    pe += p.primary_stiffness_x_n_per_m * (pos(xb(b)) - pos(xw(q))).powi(2);
+                    pe += p.primary_stiffness_z_n_per_m * (pos(zb(b)) + p.axle_lever_m(j) * pos(tb(b))).powi(2);
+                }
+            }
+            for q in 0..c.nws {
+                ke += 0.5 * p.wheelset_mass_kg * vel(xw(q)).powi(2)
+                    + 0.5 * p.wheelset_inertia_kgm2 * y[np + c.u_off + c.om(q)].powi(2);
+            }
+            if i + 1 < self.cars.len() {
+                let d = &self.cars[i + 1];
+                pe += self.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
+            }
+        }
+        (ke, pe)
+    }
+}
+
+impl System for FullModel {
+    fn n_pos(&self) -> usize {
+        self.n_pos
+    }
+    fn n(&self) -> usize {
+        self.n
+    }
+    fn rate_index(&self) -> &[usize] {
+        &self.rate
+    }
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        dudt.iter_mut().for_each(|v| *v = 0.0);
+        let mut sink = Sink { dudt, jac };
+        self.evaluate(t, y, &mut sink, None);
+    }
+    fn elimination_order(&self) -> Vec<usize> {
+        let mut order = Vec::with_capacity(self.n - self.n_pos);
+        for c in &self.cars {
+            for q in 0..c.nws {
+                order.push(c.u_off + xw(q));
+                order.push(c.u_off + c.om(q));
+            }
+            for b in 0..2 {
+                order.extend([c.u_off + xb(b), c.u_off + zb(b), c.u_off + tb(b)]);
+            }
+        }
+        for c in &self.cars {
+            order.extend([c.u_off + XC, c.u_off + ZC, c.u_off + TC]);
+        }
+        if let Some(a) = self.audit_off {
+            order.extend(a..a + AUDIT);
+        }
+        order
+    }
+    fn atol(&self) -> Vec<f64> {
+        let s = self.scenario.model.rtol / 1e-6;
+        let mut a = vec![0.0; self.n];
+        let np = self.n_pos;
+        for c in &self.cars {
+            for j in 0..c.np() {
+                let (pa, va) = match j {
+                    XC | 3 | 6 => (1e-4, 1e-5),
+                    ZC | 4 | 7 => (1e-7, 1e-6),
+                    TC | 5 | 8 => (1e-7, 1e-6),
+                    _ => (1e-4, 1e-5),
+                };
+                a[c.p_off + j] = pa * s;
+                a[np + c.u_off + j] = va * s;
+            }
+            for q in 0..c.nws {
+                a[np + c.u_off + c.om(q)] = 1e-4 * s;
+            }
+        }
+        if let Some(o) = self.audit_off {
+            for i in 0..AUDIT {
+                a[np + o + i] = 1.0 * s;
+            }
+        }
+        a
+    }
+    fn time_breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+    fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
+        let app = self.scenario.braking.application;
+        let ramp = t1 > app.delay_s && t0 < app.delay_s + app.ramp_s;
+        let table = matches!(&self.adhesion, Adhesion::ByTime(tb) if tb.interpolation == crate::engine::adhesion::Interpolation::Linear);
+        ramp || table
+    }
+}
+
+impl TrainModel for FullModel {
+    fn initial_state(&self) -> Vec<f64> {
+        let v0 = self.scenario.initial_speed_mps;
+        let mut y = vec![0.0; self.n];
+        let np = self.n_pos;
+        for c in &self.cars {
+            let base = np + c.u_off;
+            y[base + XC] = v0;
+            for b in 0..2 {
+                y[base + xb(b)] = v0;
+            }
+            for q in 0..c.nws {
+                y[base + xw(q)] = v0;
+                y[base + c.om(q)] = v0 / c.p.wheel_radius_m;
+            }
+        }
+        y
+    }
+
+    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
+        let mut o = self.blank_observation();
+        let mut scratch = vec![0.0; self.n - self.n_pos];
+        let mut sink = Sink { dudt: &mut scratch, jac: None };
+        self.evaluate(t, y, &mut sink, Some(&mut o));
+        o.front_position_m = y[self.front_position_index()];
+        o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
+        o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
+        let (ke, pe) = self.energies(y);
+        o.kinetic_energy_j = ke;
+        o.elastic_energy_j = pe;
+        if let Some(a) = self.audit_off {
+            let b = self.n_pos + a;
+            o.work_j =
+                Some(WorkTerms { brakes_j: y[b], resistance_j: y[b + 1], creep_j: y[b + 2], dampers_j: y[b + 3] });
+        }
+        o
+    }
+
+    fn momentum_weights(&self) -> &[(usize, f64)] {
+        &self.momentum
+    }
+
+    fn front_position_index(&self) -> usize {
+        self.cars[0].p_off + XC
+    }
+
+    fn axle_counts(&self) -> Vec<usize> {
+        self.cars.iter().map(|c| c.nws).collect()
+    }
+}

@@ -1,0 +1,80 @@
+//! Equations of motion: the multibody train of chapter 3 ([`full`]) and the one-degree-of-
+//! freedom-per-vehicle reduction for long consists ([`reduced`]). Both implement
+//! [`crate::engine::solver::System`] and report the same [`Observation`].
+
+pub mod forces;
+pub mod full;
+pub mod reduced;
+
+use super::solver::System;
+
+/// What the prediction layer reads off a state: per axle, per coupler, per vehicle.
+#[derive(Clone, Debug, Default)]
+pub struct Observation {
+    /// Adhesion-normalized creep force `|F_cr|/(μN)` per axle, vehicle by vehicle, front first.
+    pub normalized_creep: Vec<Vec<f64>>,
+    /// Longitudinal creepage ξ per axle (positive while braking).
+    pub creepage: Vec<Vec<f64>>,
+    /// Normal load per axle, both wheels (N).
+    pub axle_load_n: Vec<Vec<f64>>,
+    /// μ under each axle.
+    pub mu: Vec<Vec<f64>>,
+    /// Dynamic-brake torque per locomotive axle (N·m); zero on wagons.
+    pub dynamic_torque_nm: Vec<Vec<f64>>,
+    /// Air-brake torque per axle (N·m).
+    pub air_torque_nm: Vec<Vec<f64>>,
+    /// Coupler forces, front to back (N; negative buff, positive draft).
+    pub coupler_force_n: Vec<f64>,
+    /// Motor current of the first locomotive's first axle (A), DC only.
+    pub motor_current_a: Option<f64>,
+    /// Excitation frequency of the first locomotive's first axle (Hz), AC only.
+    pub excitation_frequency_hz: Option<f64>,
+    /// Front carbody displacement since the brake request (m).
+    pub front_position_m: f64,
+    /// Mass-weighted mean speed of every body (m/s).
+    pub mean_speed_mps: f64,
+    /// Mass-weighted mean acceleration (m/s²).
+    pub mean_accel_mps2: f64,
+    /// Kinetic energy including wheel spin (J).
+    pub kinetic_energy_j: f64,
+    /// Elastic energy stored in suspensions and couplers (J).
+    pub elastic_energy_j: f64,
+    /// Accumulated work of brakes, resistances and grade, creep and dampers (J), when the
+    /// energy audit is on.
+    pub work_j: Option<WorkTerms>,
+}
+
+/// Work done on the train since the start, by kind (J, positive when it removes energy).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WorkTerms {
+    /// Dynamic and air brakes.
+    pub brakes_j: f64,
+    /// Rolling resistance, aerodynamic drag, grade and curves.
+    pub resistance_j: f64,
+    /// Creep (micro-slip) at the wheel–rail contacts.
+    pub creep_j: f64,
+    /// Suspension and coupler dampers.
+    pub dampers_j: f64,
+}
+
+impl WorkTerms {
+    /// Sum of all terms (J).
+    pub fn total(&self) -> f64 {
+        self.brakes_j + self.resistance_j + self.creep_j + self.dampers_j
+    }
+}
+
+/// A train model the predictor can run: a system plus what it knows about its own state.
+pub trait TrainModel: System {
+    /// Initial state: every body at speed, wheels rolling, springs at their static preload.
+    fn initial_state(&self) -> Vec<f64>;
+    /// Reads the observables of a state at time t.
+    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation;
+    /// Mass-weighted mean speed of a state (m/s) and the weights to form it from y, so the
+    /// predictor can interpolate it within a step.
+    fn momentum_weights(&self) -> &[(usize, f64)];
+    /// Index in y of the front carbody's displacement.
+    fn front_position_index(&self) -> usize;
+    /// Axles per vehicle, front first.
+    fn axle_counts(&self) -> Vec<usize>;
+}

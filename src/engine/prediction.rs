@@ -1,0 +1,153 @@
+//! The answer to a prediction request (api.md "Prediction"). Forces are reported in kN,
+//! speeds in km/h, as the contract names them.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// Why a run ended without the train stopping.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum NotStoppedReason {
+    /// The distance cap (`model.max_distance_m`) was reached while still moving.
+    DistanceCap,
+    /// The time cap (`model.max_time_s`) was reached while still moving.
+    TimeCap,
+    /// The train was gaining speed on a falling gradient: the brakes cannot hold it.
+    GradientBeyondBrakes,
+}
+
+/// Buff and draft peaks of one coupler, as positive magnitudes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct CouplerPeak {
+    /// Coupler number, 1 behind the first vehicle.
+    pub coupler: usize,
+    /// Largest compression (kN).
+    pub max_buff_kn: f64,
+    /// Largest tension (kN).
+    pub max_draft_kn: f64,
+    /// When the largest buff happened (s).
+    pub max_buff_time_s: f64,
+    /// Where the front of the train was then (m).
+    pub max_buff_position_m: f64,
+    /// When the largest draft happened (s).
+    pub max_draft_time_s: f64,
+    /// Where the front of the train was then (m).
+    pub max_draft_position_m: f64,
+}
+
+/// Work of the integrator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct SolverReport {
+    /// `rosenbrock23` (implicit, default) or `dopri5` (explicit reference).
+    pub method: String,
+    /// Relative tolerance used.
+    pub rtol: f64,
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps.
+    pub rejected_steps: usize,
+    /// Right-hand-side evaluations.
+    pub rhs_evals: usize,
+    /// Jacobian evaluations.
+    pub jacobian_evals: usize,
+    /// LU factorizations.
+    pub lu_factorizations: usize,
+    /// States in the model.
+    pub states: usize,
+    /// Wall time of the simulation (ms). The only field that varies between identical runs.
+    pub wall_time_ms: f64,
+}
+
+/// Time series sampled at the requested interval.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize, ToSchema)]
+pub struct Trace {
+    /// Time since the brake request (s).
+    pub time_s: Vec<f64>,
+    /// Distance travelled by the front of the train (m).
+    pub distance_m: Vec<f64>,
+    /// Mean train speed (km/h).
+    pub speed_kmh: Vec<f64>,
+    /// Braking torque, dynamic plus air, on the first locomotive's first axle (N·m).
+    pub braking_torque_nm: Vec<f64>,
+    /// DC motor current of that axle (A); empty for AC.
+    pub motor_current_a: Vec<f64>,
+    /// AC excitation frequency of that axle (Hz); empty for DC.
+    pub excitation_frequency_hz: Vec<f64>,
+    /// Normalized creep force F_cr/(μN) of the first axle.
+    pub normalized_creep: Vec<f64>,
+    /// Largest normalized creep force over all axles.
+    pub max_normalized_creep: Vec<f64>,
+    /// μ under the first axle.
+    pub mu: Vec<f64>,
+    /// Coupler forces per sample, front to back (kN; negative buff, positive draft).
+    pub coupler_force_kn: Vec<Vec<f64>>,
+}
+
+/// Energy audit over the run (J), when requested.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct EnergyAudit {
+    /// Kinetic energy lost, translation and spin (J).
+    pub kinetic_lost_j: f64,
+    /// Elastic energy gained by springs and couplers (J).
+    pub elastic_gained_j: f64,
+    /// Work of dynamic and air brakes (J).
+    pub brakes_j: f64,
+    /// Work of resistance, drag, grade and curves (J).
+    pub resistance_j: f64,
+    /// Creep dissipation (J).
+    pub creep_j: f64,
+    /// Damper dissipation (J).
+    pub dampers_j: f64,
+    /// (kinetic lost − elastic gained − work) / kinetic lost (-).
+    pub relative_imbalance: f64,
+}
+
+/// Stopping distance, time and the coupler-force envelope of one braking run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Prediction {
+    /// Distance from the brake request to standstill, front of the train (m); null if it did
+    /// not stop.
+    pub stopping_distance_m: Option<f64>,
+    /// Time from the brake request to standstill (s); null if it did not stop.
+    pub stopping_time_s: Option<f64>,
+    /// Whether the train stopped.
+    pub stopped: bool,
+    /// Why not, when it did not.
+    pub not_stopped_reason: Option<NotStoppedReason>,
+    /// Distance the front travelled in the simulated time (m).
+    pub distance_travelled_m: f64,
+    /// Simulated time (s).
+    pub simulated_time_s: f64,
+    /// Initial speed simulated (km/h).
+    pub initial_speed_kmh: f64,
+    /// Largest F_cr/(μN) over every axle and time.
+    pub max_normalized_creep: f64,
+    /// Each axle's peak F_cr/(μN), vehicle by vehicle, front first.
+    pub peak_normalized_creep_by_axle: Vec<Vec<f64>>,
+    /// A wheel slid: creepage above `model.lockup_creepage` or 0.25 s at the adhesion limit.
+    pub wheel_lockup: bool,
+    /// Total time any axle spent at the adhesion limit (s).
+    pub adhesion_limit_time_s: f64,
+    /// Largest creepage of any axle.
+    pub max_creepage: f64,
+    /// Buff and draft peaks per coupler.
+    pub coupler_envelope: Vec<CouplerPeak>,
+    /// Largest coupler force magnitude (kN).
+    pub max_coupler_force_kn: f64,
+    /// Coupler force limit (kN): 1,100 (ch. 5.3.3).
+    pub coupler_limit_kn: f64,
+    /// Whether any coupler exceeded it.
+    pub coupler_limit_exceeded: bool,
+    /// `hit` or `miss` when served through the cache.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub cache: Option<String>,
+    /// Model and numerics version.
+    pub model_version: String,
+    /// Integrator statistics.
+    pub solver: SolverReport,
+    /// Sampled time series, when asked for.
+    pub trace: Option<Trace>,
+    /// Energy audit, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub energy_audit: Option<EnergyAudit>,
+}

@@ -1,0 +1,182 @@
+//! A validated prediction problem: what the engine simulates. Built from a request at the
+//! edge (`crate::api`); everything here is already physically meaningful.
+
+use super::adhesion::Adhesion;
+use super::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
+use super::contact::ContactGeometry;
+use super::coupler::CouplerParams;
+use super::resistance::ResistanceForm;
+use super::track::Track;
+use super::vehicle::VehicleParams;
+
+/// Standard gravity (m/s²).
+pub const GRAVITY_MPS2: f64 = 9.81;
+
+/// How the dynamic brake is commanded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Control {
+    /// A fixed fraction of the available motor effort (chapter 4 positions 1–3).
+    Notch {
+        /// Position 1, 2 or 3.
+        position: u8,
+    },
+}
+
+impl Control {
+    /// Fraction of available effort commanded, for fixed-notch control.
+    pub fn notch_fraction(&self) -> f64 {
+        match self {
+            Control::Notch { position } => super::brakes::NOTCH_FRACTIONS[(*position as usize).clamp(1, 3) - 1],
+        }
+    }
+}
+
+/// Brakes of the whole consist.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Braking {
+    /// Traction motor type of every locomotive.
+    pub motor: MotorKind,
+    /// DC motor data (used when `motor` is DC).
+    pub dc: DcMotor,
+    /// AC motor data (used when `motor` is AC).
+    pub ac: AcMotor,
+    /// Dynamic-brake command.
+    pub control: Control,
+    /// Dynamic-brake delay and ramp.
+    pub application: Application,
+    /// Air brake on every wheelset, or none.
+    pub air_brake: Option<AirBrake>,
+}
+
+/// Degrees of freedom of the vehicle model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Fidelity {
+    /// Carbody, bogies and wheelsets with pitch and vertical motion (chapter 3).
+    Full,
+    /// One degree of freedom per vehicle with quasi-static wheel spin, for long consists.
+    Reduced,
+}
+
+/// Integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SolverKind {
+    /// Linearly implicit, L-stable, error-controlled Rosenbrock method with the analytic
+    /// sparse Jacobian (the default).
+    Implicit,
+    /// Adaptive explicit Runge–Kutta (Dormand–Prince 5(4)) with steps capped at 1 ms: the
+    /// independent cross-check and benchmark baseline.
+    ExplicitReference,
+}
+
+/// Numerical and modelling options.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelOptions {
+    /// Vehicle model.
+    pub fidelity: Fidelity,
+    /// Coupler stiffness, damping and law.
+    pub coupler: CouplerParams,
+    /// Davis formula form.
+    pub resistance: ResistanceForm,
+    /// Whether aerodynamic drag acts.
+    pub aero_drag: bool,
+    /// Integrator.
+    pub solver: SolverKind,
+    /// Relative tolerance of the integrator (-). Default 1e-6.
+    pub rtol: f64,
+    /// Wheel–rail contact geometry and material.
+    pub contact: ContactGeometry,
+    /// Creepage above which an axle counts as sliding (wheel lock-up) (-). Default 0.05.
+    pub lockup_creepage: f64,
+    /// Low-speed threshold (m/s), default 0.01. The creepage denominator is
+    /// `sqrt(V² + v_low²)`, Coulomb-like forces (rolling resistance, air-brake friction) are
+    /// smoothed over v_low/10, and the stop is declared when the train's mean speed falls to
+    /// v_low, the last v_low²/(2a) metres added at the deceleration reached there.
+    pub low_speed_mps: f64,
+    /// Give up and report `stopped: false` past this distance (m). Default 30,000.
+    pub max_distance_m: f64,
+    /// Give up and report `stopped: false` past this time (s). Default 1,800.
+    pub max_time_s: f64,
+    /// Integrate work and energy terms for an energy audit (costs time; off by default).
+    pub energy_audit: bool,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self {
+            fidelity: Fidelity::Full,
+            coupler: CouplerParams::default(),
+            resistance: ResistanceForm::Arema,
+            aero_drag: true,
+            solver: SolverKind::Implicit,
+            rtol: 1e-6,
+            contact: ContactGeometry::default(),
+            lockup_creepage: 0.05,
+            low_speed_mps: 0.01,
+            max_distance_m: 30_000.0,
+            max_time_s: 1_800.0,
+            energy_audit: false,
+        }
+    }
+}
+
+/// What to record besides the summary.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct OutputOptions {
+    /// Sample a trace every this many seconds; `None` for no trace.
+    pub trace_interval_s: Option<f64>,
+}
+
+/// One validated prediction problem.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Vehicles front first.
+    pub vehicles: Vec<VehicleParams>,
+    /// Speed when braking is requested (m/s).
+    pub initial_speed_mps: f64,
+    /// Adhesion model.
+    pub adhesion: Adhesion,
+    /// Brakes.
+    pub braking: Braking,
+    /// Gradient and curves.
+    pub track: Track,
+    /// Model and solver options.
+    pub model: ModelOptions,
+    /// Trace options.
+    pub output: OutputOptions,
+}
+
+impl Scenario {
+    /// Initial track position of each vehicle's centre (m; the front of the train at 0).
+    pub fn vehicle_centres_m(&self) -> Vec<f64> {
+        let mut front = 0.0;
+        self.vehicles
+            .iter()
+            .map(|v| {
+                let c = front - 0.5 * v.length_m;
+                front -= v.length_m;
+                c
+            })
+            .collect()
+    }
+
+    /// A scenario with the seed's defaults for a consist, speed and μ: DC notch 2, seed
+    /// resistance. Handy in tests and benches.
+    pub fn seed_notch(vehicles: Vec<VehicleParams>, speed_kmh: f64, mu: f64, notch: u8) -> Self {
+        Self {
+            vehicles,
+            initial_speed_mps: speed_kmh / 3.6,
+            adhesion: Adhesion::Constant(mu),
+            braking: Braking {
+                motor: MotorKind::Dc,
+                dc: DcMotor::default(),
+                ac: AcMotor::default(),
+                control: Control::Notch { position: notch },
+                application: Application::default(),
+                air_brake: Some(AirBrake::default()),
+            },
+            track: Track::default(),
+            model: ModelOptions { resistance: ResistanceForm::Seed, ..ModelOptions::default() },
+            output: OutputOptions::default(),
+        }
+    }
+}

@@ -1,0 +1,121 @@
+//! Adaptive explicit Dormand–Prince 5(4) with steps capped at the dissertation's 1 ms: an
+//! integrator that shares nothing with the implicit one but the equations, kept to
+//! cross-check it and as the benchmark baseline.
+
+use super::{error_norm, sorted_breakpoints, Flow, Settings, SolveError, Stats, StepView, System};
+use std::time::Instant;
+
+const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+const A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+];
+/// 5th-order minus 4th-order weights.
+const E: [f64; 7] =
+    [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
+
+/// Integrates with DOPRI5, `h ≤ settings.h_max`.
+pub fn integrate(
+    sys: &dyn System,
+    t0: f64,
+    y0: &[f64],
+    settings: &Settings,
+    observer: &mut dyn FnMut(&StepView) -> Flow,
+) -> Result<Stats, SolveError> {
+    let n = sys.n();
+    let atol = sys.atol();
+    let breaks = sorted_breakpoints(sys, t0);
+    let mut next_break = 0usize;
+    let mut stats = Stats::default();
+    let mut k: Vec<Vec<f64>> = (0..7).map(|_| vec![0.0; n]).collect();
+    let mut y = y0.to_vec();
+    let mut ytmp = vec![0.0; n];
+    let mut ynew = vec![0.0; n];
+    let mut err = vec![0.0; n];
+    let mut t = t0;
+    sys.rhs(t, &y, &mut k[0]);
+    stats.rhs_evals += 1;
+    let mut h = settings.h_max.min(1e-4);
+    loop {
+        if t >= settings.t_end {
+            return Ok(stats);
+        }
+        if stats.steps + stats.rejected_steps >= settings.max_steps {
+            return Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t });
+        }
+        if stats.steps % 64 == 0 {
+            if let Some(d) = settings.deadline {
+                if Instant::now() >= d {
+                    return Err(SolveError::Budget { steps: stats.steps, t_s: t });
+                }
+            }
+        }
+        while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
+            next_break += 1;
+        }
+        h = h.min(settings.h_max).min(settings.t_end - t);
+        let mut landing = false;
+        if next_break < breaks.len() && t + h >= breaks[next_break] - 1e-12 {
+            h = breaks[next_break] - t;
+            landing = true;
+        }
+        if h < 1e-14 * t.abs().max(1.0) {
+            return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
+        }
+        for s in 1..7 {
+            for i in 0..n {
+                let mut acc = y[i];
+                for (j, kj) in k.iter().enumerate().take(s) {
+                    acc += h * A[s][j] * kj[i];
+                }
+                ytmp[i] = acc;
+            }
+            let ts = if landing && s >= 5 { t + h - 1e-9 * h } else { t + C[s] * h };
+            let (head, tail) = k.split_at_mut(s);
+            let _ = head;
+            sys.rhs(ts, &ytmp, &mut tail[0]);
+            if s == 6 {
+                ynew.copy_from_slice(&ytmp);
+            }
+        }
+        stats.rhs_evals += 6;
+        for i in 0..n {
+            let mut e = 0.0;
+            for (j, kj) in k.iter().enumerate() {
+                e += E[j] * kj[i];
+            }
+            err[i] = h * e;
+        }
+        let en = error_norm(&err, &y, &ynew, &atol, settings.rtol);
+        if en <= 1.0 && ynew.iter().all(|v| v.is_finite()) {
+            stats.steps += 1;
+            let t_new = t + h;
+            let flow = {
+                let view = StepView { t0: t, t1: t_new, y0: &y, f0: &k[0], y1: &ynew, f1: &k[6] };
+                observer(&view)
+            };
+            std::mem::swap(&mut y, &mut ynew);
+            t = t_new;
+            if landing {
+                sys.rhs(t, &y, &mut k[0]);
+                stats.rhs_evals += 1;
+            } else {
+                k.swap(0, 6);
+            }
+            if flow == Flow::Stop {
+                return Ok(stats);
+            }
+            let fac = if en == 0.0 { 5.0 } else { (0.9 * en.powf(-0.2)).clamp(0.2, 5.0) };
+            h *= fac;
+        } else {
+            stats.rejected_steps += 1;
+            let fac = if en.is_finite() { (0.9 * en.powf(-0.2)).clamp(0.1, 0.5) } else { 0.1 };
+            h *= fac;
+        }
+    }
+}

@@ -1,0 +1,224 @@
+//! Integrators for the train's equations of motion (physics.md §9).
+//!
+//! The state is split as `y = [p; u]`: positions `p` whose rates are other states
+//! (`dp_j/dt = u[rate(j)]`, exactly), and the rest `u` (velocities, wheel spins, controller and
+//! audit states) whose rates the model computes. The implicit method exploits the split: its
+//! Newton-like matrix `I − hγJ` is reduced to the half-size Schur complement
+//! `S = I − hγ·∂G/∂u − (hγ)²·∂G/∂p·P` before the sparse LU.
+
+pub mod explicit;
+pub mod rosenbrock;
+pub mod sparse_lu;
+
+use std::time::Instant;
+
+/// Sparse Jacobian of the model's `u` rates, in triplets. The model writes the same sequence
+/// of entries on every call (values may be zero); the first call records the pattern.
+#[derive(Clone, Debug, Default)]
+pub struct Jacobian {
+    /// Row (index into `u`).
+    pub rows: Vec<u32>,
+    /// Column (index into the whole state `y`).
+    pub cols: Vec<u32>,
+    /// Values, summed when a (row, col) repeats.
+    pub vals: Vec<f64>,
+    cursor: usize,
+    recorded: bool,
+}
+
+impl Jacobian {
+    /// Starts a new evaluation: values are overwritten in the recorded order.
+    pub fn begin(&mut self) {
+        self.cursor = 0;
+        if self.recorded {
+            self.vals.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+
+    /// Ends an evaluation; the first one fixes the pattern.
+    pub fn finish(&mut self) {
+        if !self.recorded {
+            self.recorded = true;
+        }
+        debug_assert_eq!(self.cursor, self.vals.len(), "Jacobian entry count changed between calls");
+    }
+
+    /// Adds `v` at (row of u, column of y).
+    #[inline]
+    pub fn add(&mut self, row: usize, col: usize, v: f64) {
+        if self.recorded {
+            debug_assert_eq!((self.rows[self.cursor] as usize, self.cols[self.cursor] as usize), (row, col));
+            self.vals[self.cursor] = v;
+        } else {
+            self.rows.push(row as u32);
+            self.cols.push(col as u32);
+            self.vals.push(v);
+        }
+        self.cursor += 1;
+    }
+}
+
+/// A first-order system in the split form described in the module documentation.
+pub trait System {
+    /// Number of position states (the first block of y).
+    fn n_pos(&self) -> usize;
+    /// Number of states in all.
+    fn n(&self) -> usize;
+    /// For each position j, the index within u of its rate.
+    fn rate_index(&self) -> &[usize];
+    /// Rates of the u block at (t, y); with `jac`, also ∂(du/dt)/∂y.
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>);
+    /// A fill-reducing elimination order of the u block (a permutation of 0..n−n_pos).
+    fn elimination_order(&self) -> Vec<usize>;
+    /// Absolute tolerance per state.
+    fn atol(&self) -> Vec<f64>;
+    /// Times at which the rates are not smooth, for the integrator to land on.
+    fn time_breakpoints(&self) -> Vec<f64>;
+    /// Whether the rates depend on time explicitly anywhere in (t0, t1).
+    fn depends_on_time(&self, t0: f64, t1: f64) -> bool;
+
+    /// Full derivative dy/dt.
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        let np = self.n_pos();
+        let (dp, du) = dydt.split_at_mut(np);
+        for (j, &r) in self.rate_index().iter().enumerate() {
+            dp[j] = y[np + r];
+        }
+        self.eval(t, y, du, None);
+    }
+}
+
+/// One accepted step, for observers: the end points with their derivatives, enough for a
+/// cubic Hermite interpolant.
+pub struct StepView<'a> {
+    /// Start time (s).
+    pub t0: f64,
+    /// End time (s).
+    pub t1: f64,
+    /// State at t0.
+    pub y0: &'a [f64],
+    /// Derivative at t0.
+    pub f0: &'a [f64],
+    /// State at t1.
+    pub y1: &'a [f64],
+    /// Derivative at t1 (left limit at a breakpoint).
+    pub f1: &'a [f64],
+}
+
+impl StepView<'_> {
+    /// Cubic Hermite interpolation of component `i` at time t in [t0, t1].
+    pub fn interp(&self, i: usize, t: f64) -> f64 {
+        hermite(self.t0, self.t1, self.y0[i], self.f0[i], self.y1[i], self.f1[i], t)
+    }
+
+    /// Interpolates the whole state at t into `out`.
+    pub fn interp_all(&self, t: f64, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.interp(i, t);
+        }
+    }
+}
+
+/// Cubic Hermite interpolation on [t0, t1].
+pub fn hermite(t0: f64, t1: f64, y0: f64, f0: f64, y1: f64, f1: f64, t: f64) -> f64 {
+    let h = t1 - t0;
+    if h <= 0.0 {
+        return y1;
+    }
+    let s = (t - t0) / h;
+    let h00 = (1.0 + 2.0 * s) * (1.0 - s) * (1.0 - s);
+    let h10 = s * (1.0 - s) * (1.0 - s);
+    let h01 = s * s * (3.0 - 2.0 * s);
+    let h11 = s * s * (s - 1.0);
+    h00 * y0 + h10 * h * f0 + h01 * y1 + h11 * h * f1
+}
+
+/// Whether to go on after a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep integrating.
+    Continue,
+    /// The observer has what it needs.
+    Stop,
+}
+
+/// Work done by an integration run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps.
+    pub rejected_steps: usize,
+    /// Right-hand-side evaluations.
+    pub rhs_evals: usize,
+    /// Jacobian evaluations.
+    pub jacobian_evals: usize,
+    /// LU factorizations.
+    pub lu_factorizations: usize,
+}
+
+/// Why an integration failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The wall-time budget ran out.
+    #[error("wall-time budget exhausted after {steps} steps at t = {t_s:.3} s")]
+    Budget {
+        /// Steps taken.
+        steps: usize,
+        /// Simulated time reached (s).
+        t_s: f64,
+    },
+    /// The step size collapsed or the state stopped being finite.
+    #[error("integration failed at t = {t_s:.6} s: {reason}")]
+    Failed {
+        /// Simulated time reached (s).
+        t_s: f64,
+        /// What went wrong.
+        reason: String,
+    },
+    /// Too many steps.
+    #[error("step limit of {limit} reached at t = {t_s:.3} s")]
+    StepLimit {
+        /// The limit.
+        limit: usize,
+        /// Simulated time reached (s).
+        t_s: f64,
+    },
+}
+
+/// Integration settings shared by both methods.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Give up at this simulated time (s).
+    pub t_end: f64,
+    /// Largest step (s).
+    pub h_max: f64,
+    /// Largest number of accepted plus rejected steps.
+    pub max_steps: usize,
+    /// Wall-clock deadline.
+    pub deadline: Option<Instant>,
+}
+
+/// Weighted max-norm of an error estimate.
+pub(crate) fn error_norm(err: &[f64], y0: &[f64], y1: &[f64], atol: &[f64], rtol: f64) -> f64 {
+    let mut m: f64 = 0.0;
+    for i in 0..err.len() {
+        let sc = atol[i] + rtol * y0[i].abs().max(y1[i].abs());
+        let e = (err[i] / sc).abs();
+        if e.is_nan() {
+            return f64::INFINITY;
+        }
+        m = m.max(e);
+    }
+    m
+}
+
+/// Breakpoints after `t`, sorted and deduplicated.
+pub(crate) fn sorted_breakpoints(sys: &dyn System, t0: f64) -> Vec<f64> {
+    let mut b: Vec<f64> = sys.time_breakpoints().into_iter().filter(|&x| x > t0 && x.is_finite()).collect();
+    b.sort_by(f64::total_cmp);
+    b.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    b
+}

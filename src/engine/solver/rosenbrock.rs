@@ -1,0 +1,234 @@
+//! Linearly implicit Rosenbrock method of Shampine & Reichelt (the MATLAB `ode23s` pair):
+//! order 2 with an order-3 error estimate, L-stable, one LU per step, three solves, and the
+//! last stage's rate reused as the next step's first (FSAL).
+
+use super::sparse_lu::SparseLu;
+use super::{error_norm, sorted_breakpoints, Flow, Jacobian, Settings, SolveError, Stats, StepView, System};
+use std::time::Instant;
+
+const D: f64 = 0.292_893_218_813_452_4; // 1/(2 + √2)
+const E32: f64 = 7.414_213_562_373_095; // 6 + √2
+
+/// Reusable buffers and the symbolic factorization for one system.
+struct Work {
+    lu: SparseLu,
+    /// For each Jacobian triplet, where it lands in S and whether it multiplies hγ (u column)
+    /// or (hγ)² (position column, through P).
+    target: Vec<(usize, bool)>,
+    diag: Vec<usize>,
+    jac: Jacobian,
+}
+
+impl Work {
+    fn new(sys: &dyn System, jac: Jacobian) -> Self {
+        let np = sys.n_pos();
+        let nu = sys.n() - np;
+        let rate = sys.rate_index();
+        let map = |c: usize| if c < np { rate[c] } else { c - np };
+        let entries = jac.rows.iter().zip(&jac.cols).map(|(&r, &c)| (r as usize, map(c as usize)));
+        let order = sys.elimination_order();
+        let lu = SparseLu::new(nu, entries.chain((0..nu).map(|i| (i, i))), &order);
+        let target = jac
+            .rows
+            .iter()
+            .zip(&jac.cols)
+            .map(|(&r, &c)| {
+                let c = c as usize;
+                let idx = lu.index_of(r as usize, map(c)).unwrap_or(usize::MAX);
+                (idx, c < np)
+            })
+            .collect();
+        let diag = (0..nu).map(|i| lu.index_of(i, i).unwrap_or(usize::MAX)).collect();
+        Self { lu, target, diag, jac }
+    }
+
+    /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
+    fn factor(&mut self, hd: f64) -> Result<(), String> {
+        let vals = self.lu.values_mut();
+        vals.iter_mut().for_each(|v| *v = 0.0);
+        for &d in &self.diag {
+            vals[d] = 1.0;
+        }
+        for (k, &(idx, is_pos)) in self.target.iter().enumerate() {
+            let scale = if is_pos { hd * hd } else { hd };
+            vals[idx] -= scale * self.jac.vals[k];
+        }
+        self.lu.factor()
+    }
+
+    /// Solves (I − hd·J) x = r in place for the full state, r = [rp; ru].
+    fn solve(&mut self, np: usize, rate: &[usize], hd: f64, r: &mut [f64], scratch: &mut [f64]) {
+        let (rp, ru) = r.split_at_mut(np);
+        // ru += hd · Gp · rp
+        scratch.copy_from_slice(ru);
+        for k in 0..self.jac.vals.len() {
+            let c = self.jac.cols[k] as usize;
+            if c < np {
+                scratch[self.jac.rows[k] as usize] += hd * self.jac.vals[k] * rp[c];
+            }
+        }
+        self.lu.solve(scratch);
+        ru.copy_from_slice(scratch);
+        for (j, &ri) in rate.iter().enumerate() {
+            rp[j] += hd * ru[ri];
+        }
+    }
+}
+
+/// Integrates from (t0, y0) until the observer stops or `settings.t_end` is reached.
+pub fn integrate(
+    sys: &dyn System,
+    t0: f64,
+    y0: &[f64],
+    settings: &Settings,
+    observer: &mut dyn FnMut(&StepView) -> Flow,
+) -> Result<Stats, SolveError> {
+    let n = sys.n();
+    let np = sys.n_pos();
+    let rate = sys.rate_index().to_vec();
+    let atol = sys.atol();
+    let breaks = sorted_breakpoints(sys, t0);
+    let mut next_break = 0usize;
+    let mut stats = Stats::default();
+
+    let mut jac = Jacobian::default();
+    let mut y = y0.to_vec();
+    let mut f0 = vec![0.0; n];
+    let eval_full = |t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>| {
+        let (dp, du) = out.split_at_mut(np);
+        for (j, &r) in rate.iter().enumerate() {
+            dp[j] = y[np + r];
+        }
+        sys.eval(t, y, du, jac);
+    };
+    jac.begin();
+    eval_full(t0, &y, &mut f0, Some(&mut jac));
+    jac.finish();
+    stats.rhs_evals += 1;
+    stats.jacobian_evals += 1;
+    let mut work = Work::new(sys, jac);
+    let mut have_jac = true;
+
+    let (mut k1, mut k2, mut k3) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut f1, mut f2, mut tv) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut ytmp = vec![0.0; n];
+    let mut ynew = vec![0.0; n];
+    let mut scratch = vec![0.0; n - np];
+    let mut err = vec![0.0; n];
+
+    let mut t = t0;
+    let mut h = (settings.h_max).min(1e-3);
+    loop {
+        if t >= settings.t_end {
+            return Ok(stats);
+        }
+        if stats.steps + stats.rejected_steps >= settings.max_steps {
+            return Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t });
+        }
+        if let Some(d) = settings.deadline {
+            if Instant::now() >= d {
+                return Err(SolveError::Budget { steps: stats.steps, t_s: t });
+            }
+        }
+        while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
+            next_break += 1;
+        }
+        let mut landing = false;
+        h = h.min(settings.h_max).min(settings.t_end - t);
+        if next_break < breaks.len() {
+            let b = breaks[next_break];
+            if t + h >= b - 1e-9 * h.max(1e-9) {
+                h = b - t;
+                landing = true;
+            } else if t + 2.0 * h > b {
+                // Avoid a sliver step before the breakpoint: split the rest evenly.
+                h = 0.5 * (b - t);
+            }
+        }
+        if h < 1e-12 * t.abs().max(1.0) {
+            return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
+        }
+        if !have_jac {
+            work.jac.begin();
+            let mut dummy = std::mem::take(&mut f1);
+            eval_full(t, &y, &mut dummy, Some(&mut work.jac));
+            f1 = dummy;
+            work.jac.finish();
+            stats.jacobian_evals += 1;
+            stats.rhs_evals += 1;
+            have_jac = true;
+        }
+        let hd = h * D;
+        if let Err(e) = work.factor(hd) {
+            return Err(SolveError::Failed { t_s: t, reason: e });
+        }
+        stats.lu_factorizations += 1;
+        // T = ∂f/∂t by a forward difference, only where the model depends on time.
+        let time_dep = sys.depends_on_time(t, t + h);
+        if time_dep {
+            let dt = 1e-7 * h.max(1e-6);
+            eval_full(t + dt, &y, &mut tv, None);
+            stats.rhs_evals += 1;
+            for i in 0..n {
+                tv[i] = (tv[i] - f0[i]) / dt;
+            }
+        }
+        // k1 = W⁻¹(F0 + hd·T)
+        for i in 0..n {
+            k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
+        }
+        work.solve(np, &rate, hd, &mut k1, &mut scratch);
+        // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
+        for i in 0..n {
+            ytmp[i] = y[i] + 0.5 * h * k1[i];
+        }
+        eval_full(t + 0.5 * h, &ytmp, &mut f1, None);
+        for i in 0..n {
+            k2[i] = f1[i] - k1[i];
+        }
+        work.solve(np, &rate, hd, &mut k2, &mut scratch);
+        for i in 0..n {
+            k2[i] += k1[i];
+            ynew[i] = y[i] + h * k2[i];
+        }
+        // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
+        let t_end_eval = if landing { t + h - 1e-9 * h } else { t + h };
+        eval_full(t_end_eval, &ynew, &mut f2, None);
+        // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
+        for i in 0..n {
+            k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
+        }
+        work.solve(np, &rate, hd, &mut k3, &mut scratch);
+        stats.rhs_evals += 2;
+        for i in 0..n {
+            err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
+        }
+        let en = error_norm(&err, &y, &ynew, &atol, settings.rtol);
+        let finite = ynew.iter().all(|v| v.is_finite());
+        if en <= 1.0 && finite {
+            stats.steps += 1;
+            let t_new = t + h;
+            let view = StepView { t0: t, t1: t_new, y0: &y, f0: &f0, y1: &ynew, f1: &f2 };
+            let flow = observer(&view);
+            std::mem::swap(&mut y, &mut ynew);
+            t = t_new;
+            if landing {
+                // A fresh derivative on the right side of the breakpoint.
+                eval_full(t, &y, &mut f0, None);
+                stats.rhs_evals += 1;
+            } else {
+                std::mem::swap(&mut f0, &mut f2);
+            }
+            have_jac = false;
+            if flow == Flow::Stop {
+                return Ok(stats);
+            }
+            let fac = if en == 0.0 { 5.0 } else { (0.8 * en.powf(-1.0 / 3.0)).clamp(0.2, 5.0) };
+            h *= fac;
+        } else {
+            stats.rejected_steps += 1;
+            let fac = if finite && en.is_finite() { (0.8 * en.powf(-1.0 / 3.0)).clamp(0.1, 0.5) } else { 0.1 };
+            h *= fac;
+        }
+    }
+}

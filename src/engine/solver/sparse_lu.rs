@@ -1,0 +1,206 @@
+//! Sparse LU without pivoting on a fixed pattern, with the fill computed once from a given
+//! elimination order.
+//!
+//! The matrices factored here are `I − hγ·J` reduced to the velocity block: mechanical
+//! systems with positive stiffness and damping, plus creep terms that only add dissipation, so
+//! their pivots stay positive and static pivoting is safe. The caller's elimination order
+//! (wheelsets, then bogies, then carbodies in train order) keeps the fill inside each vehicle
+//! and along the coupler chain, so the cost grows linearly with the consist.
+
+/// Pattern, fill and storage of a factorization.
+#[derive(Clone, Debug)]
+pub struct SparseLu {
+    n: usize,
+    /// Old index → position in the elimination order.
+    iperm: Vec<usize>,
+    /// Row starts of the permuted, filled pattern (CSR).
+    row_ptr: Vec<usize>,
+    /// Column indices (permuted), sorted within each row.
+    cols: Vec<usize>,
+    /// Index of the diagonal entry in each row.
+    diag: Vec<usize>,
+    /// Matrix values, then factor values after `factor`.
+    vals: Vec<f64>,
+    work: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl SparseLu {
+    /// Builds the symbolic factorization of an `n × n` matrix whose nonzeros are `entries`
+    /// (old indices), eliminated in `order` (order[k] = old index eliminated k-th). The
+    /// diagonal is always part of the pattern.
+    pub fn new(n: usize, entries: impl Iterator<Item = (usize, usize)>, order: &[usize]) -> Self {
+        assert_eq!(order.len(), n, "elimination order must be a permutation");
+        let mut iperm = vec![usize::MAX; n];
+        for (k, &o) in order.iter().enumerate() {
+            iperm[o] = k;
+        }
+        assert!(iperm.iter().all(|&k| k != usize::MAX), "elimination order must be a permutation");
+        // Symmetric adjacency in permuted indices; fill by graph elimination.
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (r, c) in entries {
+            let (a, b) = (iperm[r], iperm[c]);
+            if a != b {
+                adj[a].push(b);
+                adj[b].push(a);
+            }
+        }
+        for a in adj.iter_mut() {
+            a.sort_unstable();
+            a.dedup();
+        }
+        // Higher neighbours of each node after elimination (the structure of U's rows).
+        let mut upper: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for k in 0..n {
+            let hi: Vec<usize> = adj[k].iter().copied().filter(|&j| j > k).collect();
+            // Eliminating k joins all its higher neighbours into a clique; it is enough to
+            // hand k's higher set to its lowest higher neighbour (the elimination tree parent).
+            if let Some(&parent) = hi.first() {
+                let mut merged: Vec<usize> = adj[parent].clone();
+                merged.extend(hi.iter().copied().filter(|&j| j != parent));
+                merged.sort_unstable();
+                merged.dedup();
+                adj[parent] = merged;
+            }
+            upper[k] = hi;
+        }
+        // Rows of L: lower neighbours. Row i of the filled pattern = {j < i: i ∈ upper[j]} ∪ {i} ∪ upper[i].
+        let mut lower: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (k, u) in upper.iter().enumerate() {
+            for &i in u {
+                lower[i].push(k);
+            }
+        }
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        let mut cols = Vec::new();
+        let mut diag = Vec::with_capacity(n);
+        row_ptr.push(0);
+        for i in 0..n {
+            lower[i].sort_unstable();
+            cols.extend_from_slice(&lower[i]);
+            diag.push(cols.len());
+            cols.push(i);
+            cols.extend_from_slice(&upper[i]);
+            row_ptr.push(cols.len());
+        }
+        let nnz = cols.len();
+        Self { n, iperm, row_ptr, cols, diag, vals: vec![0.0; nnz], work: vec![0.0; n], tmp: vec![0.0; n] }
+    }
+
+    /// Dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Stored entries including fill.
+    pub fn nnz(&self) -> usize {
+        self.cols.len()
+    }
+
+    /// Storage index of old entry (r, c), if it is in the pattern.
+    pub fn index_of(&self, r: usize, c: usize) -> Option<usize> {
+        let (i, j) = (self.iperm[r], self.iperm[c]);
+        let row = &self.cols[self.row_ptr[i]..self.row_ptr[i + 1]];
+        row.binary_search(&j).ok().map(|p| self.row_ptr[i] + p)
+    }
+
+    /// Values in storage order, to be filled before `factor` (zero them first).
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.vals
+    }
+
+    /// Factors in place. Fails on a zero or non-finite pivot.
+    pub fn factor(&mut self) -> Result<(), String> {
+        let (row_ptr, cols, diag, vals, work) = (&self.row_ptr, &self.cols, &self.diag, &mut self.vals, &mut self.work);
+        for i in 0..self.n {
+            let (s, e) = (row_ptr[i], row_ptr[i + 1]);
+            for p in s..e {
+                work[cols[p]] = vals[p];
+            }
+            for p in s..diag[i] {
+                let k = cols[p];
+                let l = work[k] / vals[diag[k]];
+                work[k] = l;
+                for q in diag[k] + 1..row_ptr[k + 1] {
+                    work[cols[q]] -= l * vals[q];
+                }
+            }
+            for p in s..e {
+                vals[p] = work[cols[p]];
+                work[cols[p]] = 0.0;
+            }
+            let d = vals[diag[i]];
+            if d == 0.0 || !d.is_finite() {
+                return Err(format!("zero or non-finite pivot {d} in row {i}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves A x = b in place (old indices) after `factor`.
+    pub fn solve(&mut self, b: &mut [f64]) {
+        let x = &mut self.tmp;
+        for (old, &k) in self.iperm.iter().enumerate() {
+            x[k] = b[old];
+        }
+        for i in 0..self.n {
+            let mut s = x[i];
+            for p in self.row_ptr[i]..self.diag[i] {
+                s -= self.vals[p] * x[self.cols[p]];
+            }
+            x[i] = s;
+        }
+        for i in (0..self.n).rev() {
+            let mut s = x[i];
+            for p in self.diag[i] + 1..self.row_ptr[i + 1] {
+                s -= self.vals[p] * x[self.cols[p]];
+            }
+            x[i] = s / self.vals[self.diag[i]];
+        }
+        for (old, &k) in self.iperm.iter().enumerate() {
+            b[old] = x[k];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_a_random_sparse_system_in_any_order() {
+        // A diagonally dominant arrow-and-band matrix.
+        let n = 12;
+        let mut dense = vec![vec![0.0; n]; n];
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as f64 / (1u64 << 31) as f64) - 0.5
+        };
+        for i in 0..n {
+            dense[i][i] = 10.0 + rnd();
+            if i + 1 < n {
+                dense[i][i + 1] = rnd();
+                dense[i + 1][i] = rnd();
+            }
+            dense[i][n - 1] = rnd();
+            dense[n - 1][i] = rnd();
+            dense[n - 1][n - 1] = 20.0;
+        }
+        let entries: Vec<(usize, usize)> =
+            (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).filter(|&(i, j)| dense[i][j] != 0.0).collect();
+        let order: Vec<usize> = (0..n).rev().collect();
+        let mut lu = SparseLu::new(n, entries.iter().copied(), &order);
+        for &(i, j) in &entries {
+            let p = lu.index_of(i, j).unwrap();
+            lu.values_mut()[p] = dense[i][j];
+        }
+        lu.factor().unwrap();
+        let x_true: Vec<f64> = (0..n).map(|i| i as f64 - 3.0).collect();
+        let mut b: Vec<f64> = (0..n).map(|i| (0..n).map(|j| dense[i][j] * x_true[j]).sum()).collect();
+        lu.solve(&mut b);
+        for i in 0..n {
+            assert!((b[i] - x_true[i]).abs() < 1e-12, "{i}: {} vs {}", b[i], x_true[i]);
+        }
+    }
+}

@@ -1,0 +1,94 @@
+//! Track profile: gradient and curvature against position (physics.md §4).
+
+/// A curved stretch of track.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    /// Start position (m from the train's front at brake request).
+    pub from_m: f64,
+    /// End position (m).
+    pub to_m: f64,
+    /// Radius (m).
+    pub radius_m: f64,
+}
+
+/// Gradient (piecewise linear, positive uphill in the direction of travel) and curves.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Track {
+    /// Rows (position m, gradient ‰), positions strictly increasing; empty means level.
+    pub gradient_permille: Vec<(f64, f64)>,
+    /// Curved stretches.
+    pub curves: Vec<Curve>,
+}
+
+/// Curve resistance, eq 2.22: 6116/R newtons per tonne (R in m).
+pub const CURVE_RESISTANCE_N_PER_TONNE_M: f64 = 6116.0;
+
+impl Track {
+    /// Gradient at a position (‰) and its slope (‰/m).
+    pub fn gradient_at(&self, x: f64) -> (f64, f64) {
+        let r = &self.gradient_permille;
+        if r.is_empty() {
+            return (0.0, 0.0);
+        }
+        let i = r.partition_point(|p| p.0 <= x);
+        if i == 0 {
+            return (r[0].1, 0.0);
+        }
+        if i == r.len() {
+            return (r[r.len() - 1].1, 0.0);
+        }
+        let (x0, y0) = r[i - 1];
+        let (x1, y1) = r[i];
+        let s = (y1 - y0) / (x1 - x0);
+        (y0 + s * (x - x0), s)
+    }
+
+    /// Resisting force along the track from grade and curvature on a body of `mass_kg` at `x`
+    /// (N, positive opposing forward motion on an up-grade), and its derivative in x (N/m).
+    pub fn force_at(&self, x: f64, mass_kg: f64, g: f64) -> (f64, f64) {
+        let (gp, dgp) = self.gradient_at(x);
+        let slope = gp / 1000.0;
+        let angle = slope.atan();
+        let grade = mass_kg * g * angle.sin();
+        let d_grade = mass_kg * g * angle.cos() / (1.0 + slope * slope) * dgp / 1000.0;
+        let curve: f64 = self
+            .curves
+            .iter()
+            .filter(|c| x >= c.from_m && x < c.to_m)
+            .map(|c| CURVE_RESISTANCE_N_PER_TONNE_M / c.radius_m * mass_kg / 1000.0)
+            .sum();
+        (grade + curve, d_grade)
+    }
+
+    /// Steepest falling gradient anywhere on the profile (‰, ≤ 0).
+    pub fn steepest_fall_permille(&self) -> f64 {
+        self.gradient_permille.iter().map(|r| r.1).fold(0.0, f64::min)
+    }
+
+    /// Positions where the profile kinks or a curve starts or ends.
+    pub fn breakpoints(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = self.gradient_permille.iter().map(|r| r.0).collect();
+        for c in &self.curves {
+            v.push(c.from_m);
+            v.push(c.to_m);
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grade_and_curve() {
+        let t = Track {
+            gradient_permille: vec![(0.0, 0.0), (1000.0, 10.0)],
+            curves: vec![Curve { from_m: 100.0, to_m: 200.0, radius_m: 611.6 }],
+        };
+        assert!((t.gradient_at(500.0).0 - 5.0).abs() < 1e-12);
+        let (f, _) = t.force_at(150.0, 1000.0, 9.81);
+        // 1 t on 1.5 ‰ plus 10 N/t of curve.
+        assert!((f - (9.81 * (0.0015f64).atan().sin() + 10.0)).abs() < 1e-9);
+    }
+}

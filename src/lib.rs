@@ -1,0 +1,10 @@
+//! ptc-brake: closed-loop braking-distance prediction for freight trains.
+//!
+//! * [`engine`]: the physics, control and numerics (plain Rust: no async, no I/O).
+//! * [`api`]: the request contract and its parsing into validated [`engine::Scenario`]s.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod api;
+pub mod engine;
+pub mod study;

@@ -1,0 +1,109 @@
+//! `ptc-brake`: the command line over the engine (and, with `serve`, the service).
+#![forbid(unsafe_code)]
+
+use clap::{Parser, Subcommand};
+use ptc_brake::api::PredictRequest;
+use ptc_brake::engine::{predict, Budget};
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "ptc-brake", version, about = "Freight-train braking-distance prediction")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Read one PredictRequest (JSON; `-` for stdin) and print the Prediction.
+    Predict {
+        /// Request file, or `-` for standard input.
+        file: String,
+    },
+    /// Run the dissertation's studies.
+    Study {
+        #[command(subcommand)]
+        which: Study,
+    },
+}
+
+#[derive(Subcommand)]
+enum Study {
+    /// Chapter-4 cases of the seed validation file: computed beside reported, CSV and SVG.
+    Seed {
+        /// Output directory for CSV and SVG files.
+        #[arg(long, default_value = "study-out")]
+        out: PathBuf,
+        /// The cases file (default: ../shared/validation/seed-cases.json, else the project copy).
+        #[arg(long)]
+        cases: Option<PathBuf>,
+    },
+}
+
+fn read_input(file: &str) -> Result<String, String> {
+    if file == "-" {
+        let mut s = String::new();
+        std::io::stdin().read_to_string(&mut s).map_err(|e| format!("reading stdin: {e}"))?;
+        Ok(s)
+    } else {
+        std::fs::read_to_string(file).map_err(|e| format!("reading {file}: {e}"))
+    }
+}
+
+fn run_predict(file: &str) -> ExitCode {
+    let text = match read_input(file) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let req = match PredictRequest::from_json(&text) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: malformed request: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let scenario = match req.into_scenario() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: invalid request: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match predict(&scenario, &Budget::unlimited()) {
+        Ok(p) => match serde_json::to_string_pretty(&p) {
+            Ok(s) => {
+                println!("{s}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Predict { file } => run_predict(&file),
+        Command::Study { which: Study::Seed { out, cases } } => {
+            match ptc_brake::study::seed::run(cases.as_deref(), &out) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+    }
+}
