@@ -89,6 +89,6 @@ mod tests {
         assert!((t.gradient_at(500.0).0 - 5.0).abs() < 1e-12);
         let (f, _) = t.force_at(150.0, 1000.0, 9.81);
         // 1 t on 1.5 ‰ plus 10 N/t of curve.
-        assert!((f - (9.81 * (0.0015f64).atan().sin() + 10.0)).abs() < 1e-9);
+        assert!((f - (1000.0 * 9.81 * (0.0015f64).atan().sin() + 10.0)).abs() < 1e-9);
     }
 }

@@ -81,7 +81,8 @@ pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64)
     // ∂F/∂ξ = −μN f'(τ) · k/(μN) · sign·sign = −k f'(τ) (for either sign of ξ).
     let d_xi = -k * df;
     // ∂τ/∂N = τ·(2/3 − 1)/N; ∂(μ N f)/∂N = μ f + μ N f' ∂τ/∂N.
-    let d_n = -sign * mu * (f + df * tau * (-1.0 / 3.0));
+    // Below 1 N the load is clamped (a wheel about to lift): no dependence left.
+    let d_n = if wheel_load_n < 1.0 { 0.0 } else { -sign * mu * (f + df * tau * (-1.0 / 3.0)) };
     // ∂(μ f)/∂μ = f + μ f' ∂τ/∂μ = f − f'τ.
     let d_mu = -sign * n * (f - df * tau);
     CreepForce { force_n: force, normalized: f, d_force_d_creepage: d_xi, d_force_d_load: d_n, d_force_d_mu: d_mu }
