@@ -32,6 +32,8 @@ fn rigid_single_vehicle_under_constant_torque_matches_closed_form() {
     let v0_kmh = 26.0;
     let mut s = Scenario::seed_notch(vec![loco.clone()], v0_kmh, 0.4, 3);
     s.braking.motor = MotorKind::Ac;
+    // The exact piecewise curve: the closed form has corners.
+    s.braking.ac.corner_rounding = 0.0;
     s.braking.air_brake = None;
     s.braking.application = Application { delay_s: 0.0, ramp_s: 0.0 };
     s.model.aero_drag = false;

@@ -679,7 +679,7 @@ impl PredictRequest {
                     ));
                 }
                 let tq = bounded("braking.air_brake.torque_nm", ab.torque_nm.unwrap_or(d.torque_nm), 0.0, 50_000.0)?;
-                Some(AirBrake { on_below_kmh: on, full_at_kmh: full, torque_nm: tq })
+                Some(AirBrake { on_below_kmh: on, full_at_kmh: full, torque_nm: tq, ..d })
             }
         };
         let braking =

@@ -23,6 +23,7 @@ pub mod predict;
 pub mod prediction;
 pub mod resistance;
 pub mod scenario;
+pub mod smooth;
 pub mod solver;
 pub mod track;
 pub mod vehicle;

@@ -1,6 +1,8 @@
 //! Dynamic brakes: DC motors with a current limit, AC induction motors with torque and power
 //! limits (physics.md §5).
 
+use crate::engine::smooth::{smin, CORNER};
+
 /// Which traction motors the locomotives have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MotorKind {
@@ -24,6 +26,8 @@ pub struct DcMotor {
     pub fade_below_kmh: f64,
     /// Above this speed the current limit falls as 1/v, commutator limited (km/h). Stand-in: 60.
     pub commutator_above_kmh: f64,
+    /// Rounding of the curve's corners, ε of [`crate::engine::smooth`] (-). Default 0.02.
+    pub corner_rounding: f64,
 }
 
 impl Default for DcMotor {
@@ -34,21 +38,23 @@ impl Default for DcMotor {
             peak_current_a: 552.3,
             fade_below_kmh: 35.0,
             commutator_above_kmh: 60.0,
+            corner_rounding: CORNER,
         }
     }
 }
 
 impl DcMotor {
-    /// `shape(v)` of the stand-in `i_max(v) = peak·shape(v)` and d shape/dv (v in km/h, ≥ 0).
+    /// `shape(v)` of the stand-in `i_max(v) = peak·shape(v)` and d shape/dv (v in km/h, ≥ 0):
+    /// `min(v/v_fade, 1, v_comm/v)` with its corners rounded ([`crate::engine::smooth`]).
     pub fn shape(&self, v_kmh: f64) -> (f64, f64) {
-        let v = v_kmh.abs();
-        if v < self.fade_below_kmh {
-            (v / self.fade_below_kmh, 1.0 / self.fade_below_kmh)
-        } else if v <= self.commutator_above_kmh {
-            (1.0, 0.0)
-        } else {
-            (self.commutator_above_kmh / v, -self.commutator_above_kmh / (v * v))
+        let v = v_kmh.abs().max(1e-9);
+        let (hi, d_hi) = (self.commutator_above_kmh / v, -self.commutator_above_kmh / (v * v));
+        let (inner, _, di_hi) = smin(1.0, hi, self.corner_rounding);
+        let (outer, do_lo, do_in) = smin(v / self.fade_below_kmh, inner, self.corner_rounding);
+        if outer <= 0.0 {
+            return (0.0, 0.0);
         }
+        (outer, do_lo / self.fade_below_kmh + do_in * di_hi * d_hi)
     }
 
     /// Maximum current at a motor (axle) speed (A).
@@ -87,6 +93,8 @@ pub struct AcMotor {
     pub poles: f64,
     /// Below this axle speed the brake fades linearly to zero (km/h). Stand-in: 3.
     pub fade_below_kmh: f64,
+    /// Rounding of the torque curve's corners, ε of [`crate::engine::smooth`] (-). Default 0.02.
+    pub corner_rounding: f64,
 }
 
 impl Default for AcMotor {
@@ -99,6 +107,7 @@ impl Default for AcMotor {
             rated_slip: 0.05,
             poles: 4.0,
             fade_below_kmh: 3.0,
+            corner_rounding: CORNER,
         }
     }
 }
@@ -107,19 +116,18 @@ impl AcMotor {
     /// Largest axle braking torque at wheel spin ω (rad/s) for a wheel of radius r0,
     /// `min(τ_max, P_max/ω)` with the low-speed fade, signed to oppose rotation, and dτ/dω.
     pub fn available_torque(&self, omega: f64, r0: f64) -> (f64, f64) {
-        let w = omega.abs();
-        let (mut tq, mut dtq) = if self.max_power_w > self.max_axle_torque_nm * w {
-            (self.max_axle_torque_nm, 0.0)
-        } else {
-            (self.max_power_w / w, -self.max_power_w / (w * w))
-        };
-        let v_kmh = w * r0 * 3.6;
-        if v_kmh < self.fade_below_kmh {
-            let f = v_kmh / self.fade_below_kmh;
-            let df = r0 * 3.6 / self.fade_below_kmh;
-            dtq = dtq * f + tq * df;
-            tq *= f;
+        let w = omega.abs().max(1e-9);
+        // min(τ_max, P/ω) and the fade min(1, v/v_fade), corners rounded.
+        let t_max = self.max_axle_torque_nm;
+        let (lim, _, d_lim_p) = smin(1.0, self.max_power_w / (t_max * w), self.corner_rounding);
+        let d_lim = d_lim_p * (-self.max_power_w / (t_max * w * w));
+        let k = r0 * 3.6 / self.fade_below_kmh;
+        let (fade, _, d_fade_v) = smin(1.0, w * k, self.corner_rounding);
+        if fade <= 0.0 {
+            return (0.0, 0.0);
         }
+        let tq = t_max * lim * fade;
+        let dtq = t_max * (d_lim * fade + lim * d_fade_v * k);
         (tq * omega.signum(), dtq)
     }
 

@@ -72,6 +72,10 @@ pub struct Ellipse {
     pub shear_modulus_pa: f64,
     /// Poisson's ratio, for Kalker's coefficients (-).
     pub poisson_ratio: f64,
+    /// Kalker's φ (Table 2.3). It depends on b/a = n/m only, so not on the load (-).
+    pub phi: f64,
+    /// `π·a·b·G/(3φ)` per N^(2/3): the creep stiffness of eq 2.12 is this times N^(2/3) (N^(1/3)).
+    pub creep_stiffness_per_load23: f64,
 }
 
 fn inv(r: f64) -> f64 {
@@ -97,12 +101,17 @@ impl ContactGeometry {
         let m_table: Vec<(f64, f64)> = HERTZ_M_N.iter().map(|r| (r.0, r.1)).collect();
         let n_table: Vec<(f64, f64)> = HERTZ_M_N.iter().map(|r| (r.0, r.2)).collect();
         let scale = (3.0 * std::f64::consts::PI * 2.0 * k1 / (4.0 * k3)).cbrt();
+        let (m, n) = (interp(&m_table, theta_deg), interp(&n_table, theta_deg));
+        let g = self.youngs_modulus_pa / (2.0 * (1.0 + nu));
+        let phi = super::kalker::kalker_phi(m, n, nu);
         Ellipse {
-            m: interp(&m_table, theta_deg),
-            n: interp(&n_table, theta_deg),
+            m,
+            n,
             scale,
-            shear_modulus_pa: self.youngs_modulus_pa / (2.0 * (1.0 + nu)),
+            shear_modulus_pa: g,
             poisson_ratio: nu,
+            phi,
+            creep_stiffness_per_load23: std::f64::consts::PI * m * n * scale * scale * g / (3.0 * phi),
         }
     }
 }

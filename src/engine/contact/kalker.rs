@@ -70,10 +70,9 @@ pub struct CreepForce {
 /// normal load N (N) and adhesion μ: `F_cr = −sign(ξ)·μ·N·f(τ)`, `τ = π a b G |ξ| / (3 μ N φ)`.
 pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64) -> CreepForce {
     let n = wheel_load_n.max(1.0);
-    let (a, b) = ellipse.semi_axes_m(n);
-    let phi = kalker_phi(a, b, ellipse.poisson_ratio);
-    // a·b ∝ N^(2/3), so the stiffness k = πabG/(3φ) ∝ N^(2/3) (φ depends on b/a only).
-    let k = std::f64::consts::PI * a * b * ellipse.shear_modulus_pa / (3.0 * phi);
+    // a·b ∝ N^(2/3) and φ depends on b/a only, so k = πabG/(3φ) ∝ N^(2/3).
+    let c = n.cbrt();
+    let k = ellipse.creep_stiffness_per_load23 * c * c;
     let tau = k * creepage.abs() / (mu * n);
     let (f, df) = normalized_creep(tau);
     let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };
@@ -122,6 +121,18 @@ mod tests {
             let fdm = (creep_force(&e, xi, n, mu + hm).force_n - creep_force(&e, xi, n, mu - hm).force_n) / (2.0 * hm);
             assert!((fdm - c.d_force_d_mu).abs() <= 1e-4 * fdm.abs().max(1.0), "{fdm} vs {}", c.d_force_d_mu);
         }
+    }
+
+    #[test]
+    fn precomputed_stiffness_is_the_table_formula() {
+        let e = ContactGeometry::default().ellipse();
+        let n = 150e3;
+        let (a, b) = e.semi_axes_m(n);
+        let k = std::f64::consts::PI * a * b * e.shear_modulus_pa / (3.0 * kalker_phi(a, b, e.poisson_ratio));
+        let xi = 1e-6;
+        let f = creep_force(&e, xi, n, 0.3);
+        // Linear regime: |F| ≈ μN·(3π/4)·τ = (3π/4)·k·ξ, off by 0.64·τ ≈ 1e-4 at this creepage.
+        assert!((f.force_n.abs() / (0.75 * std::f64::consts::PI * k * xi) - 1.0).abs() < 1e-3);
     }
 
     #[test]

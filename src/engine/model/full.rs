@@ -471,15 +471,15 @@ impl System for FullModel {
             for j in 0..c.np() {
                 let (pa, va) = match j {
                     XC | 3 | 6 => (1e-4, 1e-5),
-                    ZC | 4 | 7 => (1e-7, 1e-6),
-                    TC | 5 | 8 => (1e-7, 1e-6),
-                    _ => (1e-4, 1e-5),
+                    ZC | 4 | 7 => (1e-6, 1e-5),
+                    TC | 5 | 8 => (1e-6, 1e-5),
+                    _ => (1e-4, 1e-4),
                 };
                 a[c.p_off + j] = pa * s;
                 a[np + c.u_off + j] = va * s;
             }
             for q in 0..c.nws {
-                a[np + c.u_off + c.om(q)] = 1e-4 * s;
+                a[np + c.u_off + c.om(q)] = 1e-3 * s;
             }
         }
         if let Some(o) = self.audit_off {

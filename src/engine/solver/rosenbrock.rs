@@ -16,6 +16,8 @@ struct Work {
     /// or (hγ)² (position column, through P).
     target: Vec<(usize, bool)>,
     diag: Vec<usize>,
+    /// Triplet indices with a position column (the Gp block), for Gp·rp.
+    pos_entries: Vec<usize>,
     jac: Jacobian,
 }
 
@@ -39,7 +41,8 @@ impl Work {
             })
             .collect();
         let diag = (0..nu).map(|i| lu.index_of(i, i).unwrap_or(usize::MAX)).collect();
-        Self { lu, target, diag, jac }
+        let pos_entries = (0..jac.cols.len()).filter(|&k| (jac.cols[k] as usize) < np).collect();
+        Self { lu, target, diag, pos_entries, jac }
     }
 
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
@@ -61,11 +64,8 @@ impl Work {
         let (rp, ru) = r.split_at_mut(np);
         // ru += hd · Gp · rp
         scratch.copy_from_slice(ru);
-        for k in 0..self.jac.vals.len() {
-            let c = self.jac.cols[k] as usize;
-            if c < np {
-                scratch[self.jac.rows[k] as usize] += hd * self.jac.vals[k] * rp[c];
-            }
+        for &k in &self.pos_entries {
+            scratch[self.jac.rows[k] as usize] += hd * self.jac.vals[k] * rp[self.jac.cols[k] as usize];
         }
         self.lu.solve(scratch);
         ru.copy_from_slice(scratch);
@@ -149,10 +149,9 @@ pub fn integrate(
             return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
         }
         if !have_jac {
+            // The Jacobian pass also yields f(t, y), the same value FSAL carried over.
             work.jac.begin();
-            let mut dummy = std::mem::take(&mut f1);
-            eval_full(t, &y, &mut dummy, Some(&mut work.jac));
-            f1 = dummy;
+            eval_full(t, &y, &mut f0, Some(&mut work.jac));
             work.jac.finish();
             stats.jacobian_evals += 1;
             stats.rhs_evals += 1;

@@ -111,27 +111,29 @@ impl SparseLu {
 
     /// Factors in place. Fails on a zero or non-finite pivot.
     pub fn factor(&mut self) -> Result<(), String> {
-        let (row_ptr, cols, diag, vals, work) = (&self.row_ptr, &self.cols, &self.diag, &mut self.vals, &mut self.work);
+        let (row_ptr, cols, diag, work) = (&self.row_ptr, &self.cols, &self.diag, &mut self.work);
         for i in 0..self.n {
-            let (s, e) = (row_ptr[i], row_ptr[i + 1]);
-            for p in s..e {
-                work[cols[p]] = vals[p];
+            let (s, d, e) = (row_ptr[i], diag[i], row_ptr[i + 1]);
+            for (&c, &v) in cols[s..e].iter().zip(&self.vals[s..e]) {
+                work[c] = v;
             }
-            for p in s..diag[i] {
-                let k = cols[p];
+            // Rows above i are final: read them while eliminating row i in `work`.
+            let vals = &self.vals;
+            for &k in &cols[s..d] {
                 let l = work[k] / vals[diag[k]];
                 work[k] = l;
-                for q in diag[k] + 1..row_ptr[k + 1] {
-                    work[cols[q]] -= l * vals[q];
+                let (ks, ke) = (diag[k] + 1, row_ptr[k + 1]);
+                for (&c, &u) in cols[ks..ke].iter().zip(&vals[ks..ke]) {
+                    work[c] -= l * u;
                 }
             }
-            for p in s..e {
-                vals[p] = work[cols[p]];
-                work[cols[p]] = 0.0;
+            for (v, &c) in self.vals[s..e].iter_mut().zip(&cols[s..e]) {
+                *v = work[c];
+                work[c] = 0.0;
             }
-            let d = vals[diag[i]];
-            if d == 0.0 || !d.is_finite() {
-                return Err(format!("zero or non-finite pivot {d} in row {i}"));
+            let p = self.vals[d];
+            if p == 0.0 || !p.is_finite() {
+                return Err(format!("zero or non-finite pivot {p} in row {i}"));
             }
         }
         Ok(())
@@ -140,25 +142,22 @@ impl SparseLu {
     /// Solves A x = b in place (old indices) after `factor`.
     pub fn solve(&mut self, b: &mut [f64]) {
         let x = &mut self.tmp;
-        for (old, &k) in self.iperm.iter().enumerate() {
-            x[k] = b[old];
+        for (&k, &bo) in self.iperm.iter().zip(b.iter()) {
+            x[k] = bo;
         }
+        let (row_ptr, cols, diag, vals) = (&self.row_ptr, &self.cols, &self.diag, &self.vals);
         for i in 0..self.n {
-            let mut s = x[i];
-            for p in self.row_ptr[i]..self.diag[i] {
-                s -= self.vals[p] * x[self.cols[p]];
-            }
-            x[i] = s;
+            let (s, d) = (row_ptr[i], diag[i]);
+            let acc: f64 = cols[s..d].iter().zip(&vals[s..d]).map(|(&c, &v)| v * x[c]).sum();
+            x[i] -= acc;
         }
         for i in (0..self.n).rev() {
-            let mut s = x[i];
-            for p in self.diag[i] + 1..self.row_ptr[i + 1] {
-                s -= self.vals[p] * x[self.cols[p]];
-            }
-            x[i] = s / self.vals[self.diag[i]];
+            let (d, e) = (diag[i], row_ptr[i + 1]);
+            let acc: f64 = cols[d + 1..e].iter().zip(&vals[d + 1..e]).map(|(&c, &v)| v * x[c]).sum();
+            x[i] = (x[i] - acc) / vals[d];
         }
-        for (old, &k) in self.iperm.iter().enumerate() {
-            b[old] = x[k];
+        for (&k, bo) in self.iperm.iter().zip(b.iter_mut()) {
+            *bo = x[k];
         }
     }
 }
