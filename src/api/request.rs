@@ -5,6 +5,7 @@
 use crate::engine::adhesion::{Adhesion, Interpolation, Table};
 use crate::engine::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use crate::engine::contact::ContactGeometry;
+use crate::engine::control::{Arrangement, DesiredOutput, MracParams};
 use crate::engine::coupler::{CouplerLaw, CouplerParams};
 use crate::engine::resistance::ResistanceForm;
 use crate::engine::scenario::{Braking, Control, Fidelity, ModelOptions, OutputOptions, Scenario, SolverKind};
@@ -209,16 +210,98 @@ pub enum MotorSpec {
     Ac,
 }
 
-/// MRAC gains (chapter 5). Every field optional with the dissertation's default.
+/// Which axles one MRAC controller measures and drives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrangementSpec {
+    /// Each locomotive axle its own controller (default).
+    PerAxle,
+    /// One controller per locomotive on the first wheelset drives every axle (ch. 5.3.3).
+    FirstAxle,
+}
+
+/// MRAC gains and design (chapter 5). Every field optional with the dissertation's default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MracSpec {
-    /// Adaptation gain γ. Default 500.
+    /// Adaptation gain γ, 0–10,000. Default 500.
+    #[schema(minimum = 0, maximum = 10000)]
     pub gamma: Option<f64>,
-    /// Reference-model natural frequency (rad/s). Default 5.
+    /// Reference-model natural frequency (rad/s), 0.1–50. Default 5.
+    #[schema(minimum = 0.1, maximum = 50)]
     pub omega_n_rad_s: Option<f64>,
-    /// Reference-model damping ratio. Default 0.7.
+    /// Reference-model damping ratio, 0.1–2. Default 0.7.
+    #[schema(minimum = 0.1, maximum = 2)]
     pub zeta: Option<f64>,
+    /// `per_axle` (default) or `first_axle`.
+    pub arrangement: Option<ArrangementSpec>,
+    /// Desired normalized creep force at low speed, (0, 1). Default 0.75.
+    #[schema(exclusive_minimum = 0, exclusive_maximum = 1)]
+    pub desired_at_low_speed: Option<f64>,
+    /// Desired normalized creep force at high speed, (0, 1). Default 0.55.
+    #[schema(exclusive_minimum = 0, exclusive_maximum = 1)]
+    pub desired_at_high_speed: Option<f64>,
+    /// Speed up to which the low-speed value holds (km/h). Default 40.
+    #[schema(minimum = 0, maximum = 250)]
+    pub desired_low_speed_kmh: Option<f64>,
+    /// Speed from which the high-speed value holds (km/h). Default 90.
+    #[schema(minimum = 0, maximum = 300)]
+    pub desired_high_speed_kmh: Option<f64>,
+}
+
+impl MracSpec {
+    fn into_params(self) -> Result<MracParams, RequestError> {
+        let d = MracParams::default();
+        let dd = d.desired;
+        let desired = DesiredOutput {
+            at_low: bounded(
+                "braking.control.mrac.desired_at_low_speed",
+                self.desired_at_low_speed.unwrap_or(dd.at_low),
+                0.01,
+                0.99,
+            )?,
+            at_high: bounded(
+                "braking.control.mrac.desired_at_high_speed",
+                self.desired_at_high_speed.unwrap_or(dd.at_high),
+                0.01,
+                0.99,
+            )?,
+            low_kmh: bounded(
+                "braking.control.mrac.desired_low_speed_kmh",
+                self.desired_low_speed_kmh.unwrap_or(dd.low_kmh),
+                0.0,
+                250.0,
+            )?,
+            high_kmh: bounded(
+                "braking.control.mrac.desired_high_speed_kmh",
+                self.desired_high_speed_kmh.unwrap_or(dd.high_kmh),
+                0.0,
+                300.0,
+            )?,
+        };
+        if desired.high_kmh <= desired.low_kmh {
+            return Err(err(
+                "braking.control.mrac.desired_high_speed_kmh",
+                format!("must exceed desired_low_speed_kmh ({}), got {}", desired.low_kmh, desired.high_kmh),
+            ));
+        }
+        Ok(MracParams {
+            gamma: bounded("braking.control.mrac.gamma", self.gamma.unwrap_or(d.gamma), 0.0, 10_000.0)?,
+            omega_n_rad_s: bounded(
+                "braking.control.mrac.omega_n_rad_s",
+                self.omega_n_rad_s.unwrap_or(d.omega_n_rad_s),
+                0.1,
+                50.0,
+            )?,
+            zeta: bounded("braking.control.mrac.zeta", self.zeta.unwrap_or(d.zeta), 0.1, 2.0)?,
+            arrangement: match self.arrangement.unwrap_or(ArrangementSpec::PerAxle) {
+                ArrangementSpec::PerAxle => Arrangement::PerAxle,
+                ArrangementSpec::FirstAxle => Arrangement::FirstAxle,
+            },
+            desired,
+            ..d
+        })
+    }
 }
 
 /// PID gains.
@@ -648,11 +731,8 @@ impl PredictRequest {
                 return Err(err("braking.control.notch", format!("must be 1, 2 or 3, got {p}")));
             }
             Control::Notch { position: p }
-        } else if c.mrac.is_some() {
-            return Err(err(
-                "braking.control.mrac",
-                "closed-loop MRAC is not available in this engine version yet; use {\"notch\": 1|2|3}",
-            ));
+        } else if let Some(m) = c.mrac {
+            Control::Mrac(m.into_params()?)
         } else {
             return Err(err(
                 "braking.control.pid",

@@ -17,6 +17,7 @@
 pub mod adhesion;
 pub mod brakes;
 pub mod contact;
+pub mod control;
 pub mod coupler;
 pub mod model;
 pub mod predict;

@@ -3,7 +3,9 @@
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
 use super::model::{Observation, TrainModel};
-use super::prediction::{CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace};
+use super::prediction::{
+    ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace,
+};
 use super::scenario::{Fidelity, Scenario, SolverKind};
 use super::solver::{explicit, rosenbrock, Flow, Settings, SolveError, Stats, StepView};
 use std::time::{Duration, Instant};
@@ -14,6 +16,10 @@ pub const COUPLER_LIMIT_KN: f64 = 1100.0;
 pub const ADHESION_LIMIT: f64 = 0.999;
 /// Time at the adhesion limit beyond which the axle counts as locked (s), api.md.
 pub const LOCKUP_DWELL_S: f64 = 0.25;
+/// Creep statistics (peaks, creepage, time at the limit, lock-up) are taken while the axle
+/// moves faster than this (m/s, 0.5 km/h). Slower, the train is coming to rest: a wheel held
+/// by its brake stops turning a moment before the suspension has settled, which is no slide.
+pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
 
 /// Wall-time allowance for one simulation.
 #[derive(Clone, Copy, Debug, Default)]
@@ -64,6 +70,9 @@ struct Recorder {
     max_creepage: f64,
     at_limit_s: f64,
     dwell: Vec<Vec<f64>>,
+    /// Whether each axle was at the adhesion limit at the previous step end.
+    was_at_limit: Vec<Vec<bool>>,
+    any_was_at_limit: bool,
     lockup: bool,
     lockup_creepage: f64,
     buff: Vec<(f64, f64, f64)>,
@@ -76,12 +85,28 @@ struct Recorder {
     trace: Option<(f64, f64, Trace)>,
     first: Option<Observation>,
     last: Option<Observation>,
+    /// Per controller: ∫e² dt and unsaturated time after 10 s, saturated time.
+    tracking: Vec<(f64, f64, f64)>,
 }
+
+/// Tracking is judged after the brake application transient (ch. 5 check).
+const TRACKING_FROM_S: f64 = 10.0;
 
 impl Recorder {
     fn record(&mut self, o: &Observation, t: f64, dt: f64) {
+        // Time at the limit by the trapezoid rule over the step's two ends: a μ step lands on
+        // a step boundary, and the step before it must not count as spent at the limit.
+        let mut any_at_limit = false;
         for (v, axles) in o.normalized_creep.iter().enumerate() {
             for (q, &f) in axles.iter().enumerate() {
+                let at = f >= ADHESION_LIMIT && o.axle_speed_mps[v][q] > CREEP_STATS_MIN_SPEED_MPS;
+                let share = 0.5 * (at as u8 as f64 + self.was_at_limit[v][q] as u8 as f64);
+                self.was_at_limit[v][q] = at;
+                if o.axle_speed_mps[v][q] <= CREEP_STATS_MIN_SPEED_MPS {
+                    self.dwell[v][q] = 0.0;
+                    continue;
+                }
+                any_at_limit |= at;
                 let p = &mut self.peak_by_axle[v][q];
                 *p = p.max(f);
                 let xi = o.creepage[v][q].abs();
@@ -90,8 +115,8 @@ impl Recorder {
                     self.lockup = true;
                 }
                 let d = &mut self.dwell[v][q];
-                if f >= ADHESION_LIMIT {
-                    *d += dt;
+                if at {
+                    *d += share * dt;
                     if *d > LOCKUP_DWELL_S {
                         self.lockup = true;
                     }
@@ -100,8 +125,22 @@ impl Recorder {
                 }
             }
         }
-        if o.normalized_creep.iter().flatten().any(|&f| f >= ADHESION_LIMIT) {
-            self.at_limit_s += dt;
+        self.at_limit_s += 0.5 * (any_at_limit as u8 as f64 + self.any_was_at_limit as u8 as f64) * dt;
+        self.any_was_at_limit = any_at_limit;
+        if t > TRACKING_FROM_S {
+            if self.tracking.len() < o.controllers.len() {
+                self.tracking.resize(o.controllers.len(), (0.0, 0.0, 0.0));
+            }
+            for (k, c) in o.controllers.iter().enumerate() {
+                let tr = &mut self.tracking[k];
+                if c.saturated {
+                    tr.2 += dt;
+                } else {
+                    let e = c.plant_output - c.reference_output;
+                    tr.0 += e * e * dt;
+                    tr.1 += dt;
+                }
+            }
         }
         for (c, &f) in o.coupler_force_n.iter().enumerate() {
             let kn = f / 1000.0;
@@ -139,6 +178,8 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         max_creepage: 0.0,
         at_limit_s: 0.0,
         dwell: axles.iter().map(|&k| vec![0.0; k]).collect(),
+        was_at_limit: axles.iter().map(|&k| vec![false; k]).collect(),
+        any_was_at_limit: false,
         lockup: false,
         lockup_creepage: s.model.lockup_creepage,
         buff: vec![(0.0, 0.0, 0.0); ncp],
@@ -151,6 +192,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         trace: s.output.trace_interval_s.map(|dt| (dt, 0.0, Trace::default())),
         first: None,
         last: None,
+        tracking: Vec::new(),
     };
     rec.record(&first, 0.0, 0.0);
     if let Some((_, _, tr)) = rec.trace.as_mut() {
@@ -164,8 +206,20 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     let mut fbuf = vec![0.0; n];
 
     let mut observer = |v: &StepView| -> Flow {
-        let obs = model.observe(v.t1, v.y1, v.f1);
-        rec.record(&obs, v.t1, v.t1 - v.t0);
+        let obs = if v.landed {
+            // The step ends where an input jumps (a μ step, say): close the step with the
+            // left-side values, then open the next one with the right-side values at no cost
+            // in time.
+            let left = model.observe(v.t1 - 1e-9 * (v.t1 - v.t0), v.y1, v.f1);
+            rec.record(&left, v.t1, v.t1 - v.t0);
+            let right = model.observe(v.t1, v.y1, v.f1);
+            rec.record(&right, v.t1, 0.0);
+            right
+        } else {
+            let o = model.observe(v.t1, v.y1, v.f1);
+            rec.record(&o, v.t1, v.t1 - v.t0);
+            o
+        };
         let speed_at = |t: f64| weights.iter().map(|&(i, w)| w * v.interp(i, t)).sum::<f64>();
         let stop_here = obs.mean_speed_mps <= v_stop;
         let t_cut = if stop_here {
@@ -284,6 +338,24 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         _ => None,
     };
     let trace = rec.trace.take().map(|t| t.2);
+    let controller = match &s.braking.control {
+        super::scenario::Control::Mrac(m) => {
+            let rms = |t: &(f64, f64, f64)| if t.1 > 0.0 { (t.0 / t.1).sqrt() } else { 0.0 };
+            Some(ControllerReport {
+                arrangement: match m.arrangement {
+                    super::control::Arrangement::PerAxle => "per_axle",
+                    super::control::Arrangement::FirstAxle => "first_axle",
+                }
+                .to_string(),
+                measurement: "ideal".to_string(),
+                controllers: rec.first.as_ref().map(|o| o.controllers.len()).unwrap_or(0),
+                tracking_rms: rec.tracking.first().map(rms).unwrap_or(0.0),
+                worst_tracking_rms: rec.tracking.iter().map(rms).fold(0.0, f64::max),
+                saturated_time_s: rec.tracking.first().map(|t| t.2).unwrap_or(0.0),
+            })
+        }
+        _ => None,
+    };
     Ok(Prediction {
         stopping_distance_m: rec.stop.map(|s| s.0),
         stopping_time_s: rec.stop.map(|s| s.1),
@@ -316,6 +388,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         },
         trace,
         energy_audit,
+        controller,
     })
 }
 
@@ -335,4 +408,12 @@ fn push_sample(tr: &mut Trace, t: f64, o: &Observation) {
     tr.max_normalized_creep.push(o.normalized_creep.iter().flatten().copied().fold(0.0, f64::max));
     tr.mu.push(first_axle(&o.mu));
     tr.coupler_force_kn.push(o.coupler_force_n.iter().map(|f| f / 1000.0).collect());
+    tr.creepage.push(first_axle(&o.creepage));
+    if let Some(c) = o.controllers.first() {
+        tr.reference_output.push(c.reference_output);
+        tr.reference_input.push(c.reference_input);
+        tr.command.push(c.command);
+        tr.phi1.push(c.phi1);
+        tr.phi2.push(c.phi2);
+    }
 }

@@ -81,6 +81,36 @@ pub struct Trace {
     pub mu: Vec<f64>,
     /// Coupler forces per sample, front to back (kN; negative buff, positive draft).
     pub coupler_force_kn: Vec<Vec<f64>>,
+    /// Creepage of the first axle (-).
+    pub creepage: Vec<f64>,
+    /// MRAC reference-model output y_m of the first controller; empty without MRAC.
+    pub reference_output: Vec<f64>,
+    /// MRAC reference input r = u_c(v) × application envelope; empty without MRAC.
+    pub reference_input: Vec<f64>,
+    /// MRAC command u ∈ [0, 1] of the first controller; empty without MRAC.
+    pub command: Vec<f64>,
+    /// MRAC feedforward gain φ₁; empty without MRAC.
+    pub phi1: Vec<f64>,
+    /// MRAC feedback gain φ₂; empty without MRAC.
+    pub phi2: Vec<f64>,
+}
+
+/// How the closed-loop controllers did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ControllerReport {
+    /// `per_axle` or `first_axle`.
+    pub arrangement: String,
+    /// `ideal`: the controller reads y_p = F_cr/(μN) of its axle directly.
+    pub measurement: String,
+    /// Controllers in the consist.
+    pub controllers: usize,
+    /// RMS of y_p − y_m of the first controller after t = 10 s where its command is not
+    /// saturated (-).
+    pub tracking_rms: f64,
+    /// The largest such RMS over all controllers (-).
+    pub worst_tracking_rms: f64,
+    /// Time the first controller's command spent saturated after t = 10 s (s).
+    pub saturated_time_s: f64,
 }
 
 /// Energy audit over the run (J), when requested.
@@ -150,4 +180,6 @@ pub struct Prediction {
     /// Energy audit, when asked for.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub energy_audit: Option<EnergyAudit>,
+    /// Closed-loop control performance, with MRAC.
+    pub controller: Option<ControllerReport>,
 }

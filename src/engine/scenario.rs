@@ -4,6 +4,7 @@
 use super::adhesion::Adhesion;
 use super::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use super::contact::ContactGeometry;
+use super::control::MracParams;
 use super::coupler::CouplerParams;
 use super::resistance::ResistanceForm;
 use super::track::Track;
@@ -20,13 +21,16 @@ pub enum Control {
         /// Position 1, 2 or 3.
         position: u8,
     },
+    /// Model Reference Adaptive Control of the normalized creep force (chapter 5).
+    Mrac(MracParams),
 }
 
 impl Control {
-    /// Fraction of available effort commanded, for fixed-notch control.
-    pub fn notch_fraction(&self) -> f64 {
+    /// Fraction of available effort commanded by a fixed notch; `None` for closed-loop control.
+    pub fn notch_fraction(&self) -> Option<f64> {
         match self {
-            Control::Notch { position } => super::brakes::NOTCH_FRACTIONS[(*position as usize).clamp(1, 3) - 1],
+            Control::Notch { position } => Some(super::brakes::NOTCH_FRACTIONS[(*position as usize).clamp(1, 3) - 1]),
+            Control::Mrac(_) => None,
         }
     }
 }

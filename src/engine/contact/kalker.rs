@@ -64,6 +64,12 @@ pub struct CreepForce {
     pub d_force_d_load: f64,
     /// ∂F_cr/∂μ at fixed creepage and load (N).
     pub d_force_d_mu: f64,
+    /// ∂(F_cr/μN)/∂ξ of the normalized magnitude (-).
+    pub d_norm_d_creepage: f64,
+    /// ∂(F_cr/μN)/∂N (1/N).
+    pub d_norm_d_load: f64,
+    /// ∂(F_cr/μN)/∂μ (-).
+    pub d_norm_d_mu: f64,
 }
 
 /// Kalker's empirical creep force on one wheel at creepage ξ (positive while braking), wheel
@@ -84,7 +90,16 @@ pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64)
     let d_n = if wheel_load_n < 1.0 { 0.0 } else { -sign * mu * (f + df * tau * (-1.0 / 3.0)) };
     // ∂(μ f)/∂μ = f + μ f' ∂τ/∂μ = f − f'τ.
     let d_mu = -sign * n * (f - df * tau);
-    CreepForce { force_n: force, normalized: f, d_force_d_creepage: d_xi, d_force_d_load: d_n, d_force_d_mu: d_mu }
+    CreepForce {
+        force_n: force,
+        normalized: f,
+        d_force_d_creepage: d_xi,
+        d_force_d_load: d_n,
+        d_force_d_mu: d_mu,
+        d_norm_d_creepage: df * sign * k / (mu * n),
+        d_norm_d_load: if wheel_load_n < 1.0 { 0.0 } else { -df * tau / (3.0 * n) },
+        d_norm_d_mu: -df * tau / mu,
+    }
 }
 
 #[cfg(test)]
@@ -120,6 +135,13 @@ mod tests {
             let hm = 1e-7;
             let fdm = (creep_force(&e, xi, n, mu + hm).force_n - creep_force(&e, xi, n, mu - hm).force_n) / (2.0 * hm);
             assert!((fdm - c.d_force_d_mu).abs() <= 1e-4 * fdm.abs().max(1.0), "{fdm} vs {}", c.d_force_d_mu);
+            let nf = |xi: f64, n: f64, mu: f64| creep_force(&e, xi, n, mu).normalized;
+            let fd = (nf(xi + h, n, mu) - nf(xi - h, n, mu)) / (2.0 * h);
+            assert!((fd - c.d_norm_d_creepage).abs() <= 1e-5 * fd.abs().max(1e-3), "{fd} vs {}", c.d_norm_d_creepage);
+            let fd = (nf(xi, n + hn, mu) - nf(xi, n - hn, mu)) / (2.0 * hn);
+            assert!((fd - c.d_norm_d_load).abs() <= 1e-5 * fd.abs().max(1e-9), "{fd} vs {}", c.d_norm_d_load);
+            let fd = (nf(xi, n, mu + hm) - nf(xi, n, mu - hm)) / (2.0 * hm);
+            assert!((fd - c.d_norm_d_mu).abs() <= 1e-4 * fd.abs().max(1e-3), "{fd} vs {}", c.d_norm_d_mu);
         }
     }
 

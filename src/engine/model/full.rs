@@ -6,12 +6,16 @@
 //! gravity drops out of the z equations (physics.md §1).
 
 use super::forces::Sink;
-use super::{Observation, TrainModel, WorkTerms};
+use super::{ControllerObservation, Observation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
+use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::MotorKind;
-use crate::engine::contact::{creep_force, Ellipse};
+use crate::engine::contact::{creep_force, CreepForce, Ellipse};
+use crate::engine::control::mrac::{var, MracParams};
+use crate::engine::control::Arrangement;
 use crate::engine::coupler::CouplerParams;
 use crate::engine::resistance::RollingResistance;
+use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::solver::{Jacobian, System};
 use crate::engine::track::Track;
@@ -52,6 +56,38 @@ struct Car {
     w_ws_t: f64,
     /// Aerodynamic coefficient D (N·s²/m²), zero without drag.
     drag: f64,
+    /// The controller commanding each axle's dynamic brake, if closed loop.
+    ctrl: Vec<Option<usize>>,
+}
+
+/// One MRAC controller and its states: positions [y_m, q₁, q₂], rates [ẏ_m, q̇₁, q̇₂, φ₁, φ₂].
+#[derive(Clone, Debug)]
+struct Ctrl {
+    car: usize,
+    /// The measured axle.
+    q: usize,
+    p_off: usize,
+    u_off: usize,
+}
+
+/// Contact state of one axle with the partials of its creep force and normalized creep.
+struct AxleContact {
+    n_axle: f64,
+    v: f64,
+    om: f64,
+    mu: AdhesionAt,
+    cf: CreepForce,
+    /// Columns of y: ẋ_q, ω_q, x_q, z_b, θ_b, ż_b, θ̇_b.
+    cols: [usize; 7],
+    d_force: [f64; 7],
+    d_norm: [f64; 7],
+}
+
+/// A controller's command this evaluation, with ∂u_sat/∂y as (column, value).
+struct CtrlOut {
+    u_sat: f64,
+    d_usat: [(usize, f64); 10],
+    obs: ControllerObservation,
 }
 
 impl Car {
@@ -66,6 +102,8 @@ impl Car {
 /// The chapter-3 model of a scenario.
 pub struct FullModel {
     cars: Vec<Car>,
+    ctrls: Vec<Ctrl>,
+    mrac: Option<MracParams>,
     n_pos: usize,
     n: usize,
     rate: Vec<usize>,
@@ -103,10 +141,44 @@ impl FullModel {
                 } else {
                     0.0
                 },
+                ctrl: vec![None; nws],
             };
             p_off += 9 + nws;
             u_off += 9 + 2 * nws;
             cars.push(car);
+        }
+        let mut ctrls = Vec::new();
+        let mrac = match &s.braking.control {
+            Control::Mrac(m) => Some(m.clone()),
+            Control::Notch { .. } => None,
+        };
+        if let Some(m) = &mrac {
+            for (i, c) in cars.iter_mut().enumerate() {
+                if c.p.kind != VehicleKind::Locomotive {
+                    continue;
+                }
+                for q in 0..c.nws {
+                    let k = match m.arrangement {
+                        Arrangement::PerAxle => {
+                            ctrls.push(Ctrl { car: i, q, p_off: 0, u_off: 0 });
+                            ctrls.len() - 1
+                        }
+                        Arrangement::FirstAxle => {
+                            if q == 0 {
+                                ctrls.push(Ctrl { car: i, q: 0, p_off: 0, u_off: 0 });
+                            }
+                            ctrls.len() - 1
+                        }
+                    };
+                    c.ctrl[q] = Some(k);
+                }
+            }
+        }
+        for k in ctrls.iter_mut() {
+            k.p_off = p_off;
+            k.u_off = u_off;
+            p_off += 3;
+            u_off += 5;
         }
         let n_pos = p_off;
         let audit_off = s.model.energy_audit.then_some(u_off);
@@ -115,6 +187,11 @@ impl FullModel {
         for c in &cars {
             for j in 0..c.np() {
                 rate[c.p_off + j] = c.u_off + j;
+            }
+        }
+        for k in &ctrls {
+            for j in 0..3 {
+                rate[k.p_off + j] = k.u_off + j;
             }
         }
         let mut momentum = Vec::new();
@@ -134,6 +211,8 @@ impl FullModel {
         let level = s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty();
         Self {
             cars,
+            ctrls,
+            mrac,
             n_pos,
             n: n_pos + n_u,
             rate,
@@ -155,24 +234,127 @@ impl FullModel {
         self.scenario.model.low_speed_mps
     }
 
-    /// Dynamic-brake torque on a locomotive axle at spin ω and time t (N·m, opposing
-    /// rotation) and dτ/dω.
-    fn dynamic_torque(&self, t: f64, omega: f64, r0: f64) -> (f64, f64) {
+    /// Torque the motor can give at spin ω (N·m, opposing rotation) and its dτ/dω.
+    fn available_torque(&self, omega: f64, r0: f64) -> (f64, f64) {
         let b = &self.scenario.braking;
-        let cmd = b.application.factor(t) * b.control.notch_fraction();
-        if cmd == 0.0 {
-            return (0.0, 0.0);
-        }
         match b.motor {
             MotorKind::Dc => {
                 let (tq, dv) = b.dc.available_torque(omega * r0);
-                (cmd * tq, cmd * dv * r0)
+                (tq, dv * r0)
             }
-            MotorKind::Ac => {
-                let (tq, dw) = b.ac.available_torque(omega, r0);
-                (cmd * tq, cmd * dw)
-            }
+            MotorKind::Ac => b.ac.available_torque(omega, r0),
         }
+    }
+
+    /// Contact of axle q of car c: normal load, creepage, μ, creep force and partials.
+    fn axle_contact(&self, t: f64, y: &[f64], c: &Car, q: usize) -> AxleContact {
+        let np = self.n_pos;
+        let p = &c.p;
+        let k = p.axles_per_bogie;
+        let (b, j) = (q / k, q % k);
+        let lam = p.axle_lever_m(j);
+        let (kzp, czp) = (2.0 * p.primary_stiffness_z_n_per_m, 2.0 * p.primary_damping_z_ns_per_m);
+        let cols = [
+            np + c.u_off + xw(q),
+            np + c.u_off + c.om(q),
+            c.p_off + xw(q),
+            c.p_off + zb(b),
+            c.p_off + tb(b),
+            np + c.u_off + zb(b),
+            np + c.u_off + tb(b),
+        ];
+        let rq = kzp * (y[cols[3]] + lam * y[cols[4]]) + czp * (y[cols[5]] + lam * y[cols[6]]);
+        let n_axle = c.n0_n + rq;
+        let (v, om) = (y[cols[0]], y[cols[1]]);
+        let track_x = c.x0_m + p.wheelset_offset_m(q) + y[cols[2]];
+        let mu = self.adhesion.at(t, track_x, v);
+        let (xi, dxi_v, dxi_w) = self.creepage(v, om, p.wheel_radius_m);
+        let cf = creep_force(&self.ellipse, xi, 0.5 * n_axle, mu.mu);
+        let dr = [kzp, kzp * lam, czp, czp * lam];
+        let (fl, nl) = (0.5 * cf.d_force_d_load, 0.5 * cf.d_norm_d_load);
+        let d_force = [
+            cf.d_force_d_creepage * dxi_v + cf.d_force_d_mu * mu.d_speed,
+            cf.d_force_d_creepage * dxi_w,
+            cf.d_force_d_mu * mu.d_position,
+            fl * dr[0],
+            fl * dr[1],
+            fl * dr[2],
+            fl * dr[3],
+        ];
+        let d_norm = [
+            cf.d_norm_d_creepage * dxi_v + cf.d_norm_d_mu * mu.d_speed,
+            cf.d_norm_d_creepage * dxi_w,
+            cf.d_norm_d_mu * mu.d_position,
+            nl * dr[0],
+            nl * dr[1],
+            nl * dr[2],
+            nl * dr[3],
+        ];
+        AxleContact { n_axle, v, om, mu, cf, cols, d_force, d_norm }
+    }
+
+    /// Evaluates every controller: rates into the sink, commands returned for the axles.
+    fn controllers(&self, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
+        let Some(m) = &self.mrac else { return Vec::new() };
+        let np = self.n_pos;
+        let app = self.scenario.braking.application.factor(t);
+        self.ctrls
+            .iter()
+            .map(|k| {
+                let c = &self.cars[k.car];
+                let ac = self.axle_contact(t, y, c, k.q);
+                let (uc, duc) = m.desired.at(ac.v);
+                let mut z = [0.0; var::N];
+                for j in 0..3 {
+                    z[j] = y[k.p_off + j];
+                }
+                for j in 0..5 {
+                    z[3 + j] = y[np + k.u_off + j];
+                }
+                z[var::R] = app * uc;
+                z[var::YP] = ac.cf.normalized;
+                let r = m.rates(&z);
+                // Column of each controller variable; R and YP expand through the contact.
+                let col = |v: usize| if v < 3 { k.p_off + v } else { np + k.u_off + (v - 3) };
+                let expand = |d: &[f64; var::N]| -> [(usize, f64); 17] {
+                    let mut out = [(0usize, 0.0); 17];
+                    for v in 0..8 {
+                        out[v] = (col(v), d[v]);
+                    }
+                    out[8] = (ac.cols[0], d[var::R] * app * duc + d[var::YP] * ac.d_norm[0]);
+                    for i in 1..7 {
+                        out[8 + i] = (ac.cols[i], d[var::YP] * ac.d_norm[i]);
+                    }
+                    out[15] = (ac.cols[0], 0.0);
+                    out[16] = (ac.cols[0], 0.0);
+                    out
+                };
+                for i in 0..5 {
+                    let partials = expand(&r.partials[i]);
+                    sink.apply(&[(k.u_off + i, 1.0)], r.rates[i], &partials[..15]);
+                }
+                let du = expand(&r.d_usat);
+                let mut d_usat = [(0usize, 0.0); 10];
+                // u depends on φ₁, φ₂, r and y_p only.
+                d_usat[0] = du[6];
+                d_usat[1] = du[7];
+                d_usat[2..9].copy_from_slice(&du[8..15]);
+                d_usat[9] = (du[8].0, 0.0);
+                CtrlOut {
+                    u_sat: r.u_sat,
+                    d_usat,
+                    obs: ControllerObservation {
+                        plant_output: z[var::YP],
+                        reference_output: z[var::YM],
+                        reference_input: z[var::R],
+                        command: r.u_sat,
+                        saturated: r.u <= 0.0 || r.u >= 1.0,
+                        phi1: z[var::PHI1],
+                        phi2: z[var::PHI2],
+                    },
+                }
+            })
+            .collect()
     }
 
     /// Air-brake torque (N·m, opposing rotation) with ∂/∂ω and ∂/∂V.
@@ -200,6 +382,10 @@ impl FullModel {
         let np = self.n_pos;
         let nc = self.cars.len();
         let mut power = WorkTerms::default();
+        let ctrl_out = self.controllers(t, y, sink);
+        if let Some(o) = obs.as_deref_mut() {
+            o.controllers = ctrl_out.iter().map(|c| c.obs.clone()).collect();
+        }
         for (i, c) in self.cars.iter().enumerate() {
             let p = &c.p;
             let pp = |j: usize| c.p_off + j; // y index of position j
@@ -269,29 +455,12 @@ impl FullModel {
                     sink.apply(&[(ur(zb(b)), -1.0 / mb), (ur(tb(b)), -lam / ib)], rq, &r_partials);
                     power.dampers_j += czp * ezd * ezd;
                     // Wheelset, eq 3.13/3.14: N = N0 + R_q; creep on both wheels.
-                    let n_axle = c.n0_n + rq;
-                    let v = vel(xw(q));
-                    let om = y[np + c.u_off + c.om(q)];
-                    let track_x = c.x0_m + p.wheelset_offset_m(q) + pos(xw(q));
-                    let ad = self.adhesion.at(t, track_x, v);
-                    let (xi, dxi_v, dxi_w) = self.creepage(v, om, r0);
-                    let cf = creep_force(&self.ellipse, xi, 0.5 * n_axle, ad.mu);
-                    let d_mu = cf.d_force_d_mu;
-                    let dfn = 0.5 * cf.d_force_d_load;
+                    let ac = self.axle_contact(t, y, c, q);
+                    let (v, om) = (ac.v, ac.om);
+                    let cf = ac.cf;
                     let omr = ur(c.om(q));
-                    sink.apply(
-                        &[(ur(xw(q)), 2.0 / mw), (omr, -2.0 * r0 / iw)],
-                        cf.force_n,
-                        &[
-                            (uu(xw(q)), cf.d_force_d_creepage * dxi_v + d_mu * ad.d_speed),
-                            (np + c.u_off + c.om(q), cf.d_force_d_creepage * dxi_w),
-                            (pp(xw(q)), d_mu * ad.d_position),
-                            (r_partials[0].0, dfn * r_partials[0].1),
-                            (r_partials[1].0, dfn * r_partials[1].1),
-                            (r_partials[2].0, dfn * r_partials[2].1),
-                            (r_partials[3].0, dfn * r_partials[3].1),
-                        ],
-                    );
+                    let creep_partials: [(usize, f64); 7] = std::array::from_fn(|i| (ac.cols[i], ac.d_force[i]));
+                    sink.apply(&[(ur(xw(q)), 2.0 / mw), (omr, -2.0 * r0 / iw)], cf.force_n, &creep_partials);
                     // Creep power on translation and spin: 2F(V − r0ω) ≤ 0.
                     power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
                     // Rolling resistance, eq 4.3 / AREMA, once per wheelset (M_rr = 0).
@@ -299,20 +468,43 @@ impl FullModel {
                     sink.apply(&[(ur(xw(q)), -1.0 / mw)], frr, &[(uu(xw(q)), dfrr)]);
                     power.resistance_j += frr * v;
                     // Brake torques on the spin equation.
-                    let (tdb, dtdb) =
-                        if p.kind == VehicleKind::Locomotive { self.dynamic_torque(t, om, r0) } else { (0.0, 0.0) };
                     let (tab, dtab_w, dtab_v) = self.air_torque(v, om, r0);
-                    sink.apply(
-                        &[(omr, -1.0 / iw)],
-                        tdb + tab,
-                        &[(np + c.u_off + c.om(q), dtdb + dtab_w), (uu(xw(q)), dtab_v)],
-                    );
+                    let om_col = np + c.u_off + c.om(q);
+                    let tdb = match (p.kind, c.ctrl[q], self.scenario.braking.control.notch_fraction()) {
+                        (VehicleKind::Locomotive, Some(k), _) => {
+                            let (avail, davail) = self.available_torque(om, r0);
+                            let out = &ctrl_out[k];
+                            let mut partials = [(0usize, 0.0); 12];
+                            partials[0] = (om_col, out.u_sat * davail + dtab_w);
+                            partials[1] = (uu(xw(q)), dtab_v);
+                            for (dst, &(col, d)) in partials[2..].iter_mut().zip(&out.d_usat) {
+                                *dst = (col, d * avail);
+                            }
+                            sink.apply(&[(omr, -1.0 / iw)], out.u_sat * avail + tab, &partials);
+                            out.u_sat * avail
+                        }
+                        (VehicleKind::Locomotive, None, Some(p_notch)) => {
+                            let (avail, davail) = self.available_torque(om, r0);
+                            let cmd = self.scenario.braking.application.factor(t) * p_notch;
+                            sink.apply(
+                                &[(omr, -1.0 / iw)],
+                                cmd * avail + tab,
+                                &[(om_col, cmd * davail + dtab_w), (uu(xw(q)), dtab_v)],
+                            );
+                            cmd * avail
+                        }
+                        _ => {
+                            sink.apply(&[(omr, -1.0 / iw)], tab, &[(om_col, dtab_w), (uu(xw(q)), dtab_v)]);
+                            0.0
+                        }
+                    };
                     power.brakes_j += (tdb + tab) * om;
                     if let Some(o) = obs.as_deref_mut() {
                         o.normalized_creep[i][q] = cf.normalized;
                         o.creepage[i][q] = (v - r0 * om) / v.abs().max(self.v_low());
-                        o.axle_load_n[i][q] = n_axle;
-                        o.mu[i][q] = ad.mu;
+                        o.axle_load_n[i][q] = ac.n_axle;
+                        o.axle_speed_mps[i][q] = v;
+                        o.mu[i][q] = ac.mu.mu;
                         o.dynamic_torque_nm[i][q] = tdb;
                         o.air_torque_nm[i][q] = tab;
                         if i == 0 && q == 0 {
@@ -386,6 +578,7 @@ impl FullModel {
             normalized_creep: axles.clone(),
             creepage: axles.clone(),
             axle_load_n: axles.clone(),
+            axle_speed_mps: axles.clone(),
             mu: axles.clone(),
             dynamic_torque_nm: axles.clone(),
             air_torque_nm: axles,
@@ -446,10 +639,13 @@ impl System for FullModel {
     }
     fn elimination_order(&self) -> Vec<usize> {
         let mut order = Vec::with_capacity(self.n - self.n_pos);
-        for c in &self.cars {
+        for (i, c) in self.cars.iter().enumerate() {
             for q in 0..c.nws {
                 order.push(c.u_off + xw(q));
                 order.push(c.u_off + c.om(q));
+            }
+            for k in self.ctrls.iter().filter(|k| k.car == i) {
+                order.extend(k.u_off..k.u_off + 5);
             }
             for b in 0..2 {
                 order.extend([c.u_off + xb(b), c.u_off + zb(b), c.u_off + tb(b)]);
@@ -480,6 +676,14 @@ impl System for FullModel {
             }
             for q in 0..c.nws {
                 a[np + c.u_off + c.om(q)] = 1e-3 * s;
+            }
+        }
+        for k in &self.ctrls {
+            for j in 0..3 {
+                a[k.p_off + j] = 1e-5 * s;
+            }
+            for j in 0..5 {
+                a[np + k.u_off + j] = 1e-4 * s;
             }
         }
         if let Some(o) = self.audit_off {
@@ -514,6 +718,12 @@ impl TrainModel for FullModel {
             for q in 0..c.nws {
                 y[base + xw(q)] = v0;
                 y[base + c.om(q)] = v0 / c.p.wheel_radius_m;
+            }
+        }
+        if let Some(m) = &self.mrac {
+            for k in &self.ctrls {
+                y[np + k.u_off + 3] = m.initial_phi1;
+                y[np + k.u_off + 4] = m.initial_phi2;
             }
         }
         y
@@ -614,7 +824,11 @@ mod tests {
         let s = busy_scenario();
         let m = FullModel::new(&s);
         let y = perturbed_state(&m);
-        let t = 3.0;
+        check_jacobian(&m, &y, 3.0);
+    }
+
+    fn check_jacobian(m: &FullModel, y: &[f64], t: f64) {
+        let y = y.to_vec();
         let (n, np) = (m.n, m.n_pos);
         let nu = n - np;
         let mut jac = Jacobian::default();
@@ -655,8 +869,33 @@ mod tests {
     }
 
     #[test]
+    fn analytic_jacobian_matches_finite_differences_under_mrac() {
+        for arrangement in [Arrangement::PerAxle, Arrangement::FirstAxle] {
+            let mut s = busy_scenario();
+            s.braking.control = Control::Mrac(MracParams { arrangement, ..MracParams::default() });
+            s.braking.motor = MotorKind::Ac;
+            let m = FullModel::new(&s);
+            let mut y = perturbed_state(&m);
+            for (i, k) in m.ctrls.iter().enumerate() {
+                // Mid-adaptation controller states, command inside (0, 1).
+                y[k.p_off] = 0.4 + 0.01 * i as f64;
+                y[k.p_off + 1] = 0.02;
+                y[k.p_off + 2] = 0.015;
+                y[m.n_pos + k.u_off] = 0.1;
+                y[m.n_pos + k.u_off + 1] = -0.05;
+                y[m.n_pos + k.u_off + 2] = 0.03;
+                y[m.n_pos + k.u_off + 3] = 0.9;
+                y[m.n_pos + k.u_off + 4] = 0.1;
+            }
+            check_jacobian(&m, &y, 3.0);
+        }
+    }
+
+    #[test]
     fn elimination_order_is_a_permutation() {
-        let m = FullModel::new(&busy_scenario());
+        let mut s = busy_scenario();
+        s.braking.control = Control::Mrac(MracParams::default());
+        let m = FullModel::new(&s);
         let mut o = m.elimination_order();
         o.sort_unstable();
         assert_eq!(o, (0..m.n - m.n_pos).collect::<Vec<_>>());

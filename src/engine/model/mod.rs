@@ -17,6 +17,8 @@ pub struct Observation {
     pub creepage: Vec<Vec<f64>>,
     /// Normal load per axle, both wheels (N).
     pub axle_load_n: Vec<Vec<f64>>,
+    /// Forward speed of each axle (m/s).
+    pub axle_speed_mps: Vec<Vec<f64>>,
     /// μ under each axle.
     pub mu: Vec<Vec<f64>>,
     /// Dynamic-brake torque per locomotive axle (N·m); zero on wagons.
@@ -42,6 +44,27 @@ pub struct Observation {
     /// Accumulated work of brakes, resistances and grade, creep and dampers (J), when the
     /// energy audit is on.
     pub work_j: Option<WorkTerms>,
+    /// Closed-loop controllers, locomotive by locomotive, axle by axle.
+    pub controllers: Vec<ControllerObservation>,
+}
+
+/// One MRAC controller's signals.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ControllerObservation {
+    /// y_p: measured normalized creep force of the controlled axle.
+    pub plant_output: f64,
+    /// y_m: reference-model output.
+    pub reference_output: f64,
+    /// r: desired output u_c(v) times the application envelope.
+    pub reference_input: f64,
+    /// Saturated command u ∈ [0, 1].
+    pub command: f64,
+    /// Whether the unsaturated command is outside [0, 1].
+    pub saturated: bool,
+    /// Feedforward gain φ₁.
+    pub phi1: f64,
+    /// Feedback gain φ₂.
+    pub phi2: f64,
 }
 
 /// Work done on the train since the start, by kind (J, positive when it removes energy).

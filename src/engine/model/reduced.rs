@@ -82,7 +82,7 @@ impl ReducedModel {
         let mut tq = 0.0;
         let mut dtq = 0.0;
         if kind == VehicleKind::Locomotive {
-            let cmd = b.application.factor(t) * b.control.notch_fraction();
+            let cmd = b.application.factor(t) * b.control.notch_fraction().unwrap_or(0.0);
             if cmd > 0.0 {
                 let (a, d) = match b.motor {
                     MotorKind::Dc => b.dc.available_torque(v),
@@ -158,6 +158,7 @@ impl ReducedModel {
                     o.normalized_creep[i][q] = fnorm;
                     o.creepage[i][q] = xi;
                     o.axle_load_n[i][q] = self.n0[i];
+                    o.axle_speed_mps[i][q] = v;
                     o.mu[i][q] = ad.mu;
                     o.dynamic_torque_nm[i][q] = dyn_t;
                     o.air_torque_nm[i][q] = self.air_only(v);
@@ -242,6 +243,7 @@ impl TrainModel for ReducedModel {
             normalized_creep: axles.clone(),
             creepage: axles.clone(),
             axle_load_n: axles.clone(),
+            axle_speed_mps: axles.clone(),
             mu: axles.clone(),
             dynamic_torque_nm: axles.clone(),
             air_torque_nm: axles,

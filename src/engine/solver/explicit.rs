@@ -96,7 +96,7 @@ pub fn integrate(
             stats.steps += 1;
             let t_new = t + h;
             let flow = {
-                let view = StepView { t0: t, t1: t_new, y0: &y, f0: &k[0], y1: &ynew, f1: &k[6] };
+                let view = StepView { t0: t, t1: t_new, y0: &y, f0: &k[0], y1: &ynew, f1: &k[6], landed: landing };
                 observer(&view)
             };
             std::mem::swap(&mut y, &mut ynew);

@@ -103,6 +103,9 @@ pub struct StepView<'a> {
     pub y1: &'a [f64],
     /// Derivative at t1 (left limit at a breakpoint).
     pub f1: &'a [f64],
+    /// Whether t1 is a time breakpoint: the model's inputs jump there, and what the state
+    /// means at t1 depends on the side.
+    pub landed: bool,
 }
 
 impl StepView<'_> {

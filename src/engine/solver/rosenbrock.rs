@@ -207,7 +207,7 @@ pub fn integrate(
         if en <= 1.0 && finite {
             stats.steps += 1;
             let t_new = t + h;
-            let view = StepView { t0: t, t1: t_new, y0: &y, f0: &f0, y1: &ynew, f1: &f2 };
+            let view = StepView { t0: t, t1: t_new, y0: &y, f0: &f0, y1: &ynew, f1: &f2, landed: landing };
             let flow = observer(&view);
             std::mem::swap(&mut y, &mut ynew);
             t = t_new;

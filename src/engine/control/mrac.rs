@@ -1,0 +1,311 @@
+//! Model Reference Adaptive Control with the MIT rule (eq 2.23–2.28; physics.md §6).
+//!
+//! Plant output y_p: the controlled axle's normalized creep force F_cr/(μN). Command
+//! `u = φ₁·r − φ₂·y_p`, saturated to [0, 1], is the fraction of the motor's available torque
+//! (DC: of `i_max(v)`; AC: of the torque/power limit). The reference input r is the desired
+//! output u_c(v) scaled by the brake application envelope, so the reference model ramps in
+//! with the brake. Reference model `G_m = b_m/(s² + a₁ₘ s + a₀ₘ)`, `a₀ₘ = b_m = ω_n²`,
+//! `a₁ₘ = 2ζω_n` (ch. 2.4; chapter 5 prints 2ζ/ω_n and 1/ω_n², a slip). Sensitivity filter
+//! `F(s) = (a₁ₘ s + a₀ₘ)/(s² + a₁ₘ s + a₀ₘ)`; `dφ₁/dt = −γ·e·F[r]`, `dφ₂/dt = +γ·e·F[y_p]`,
+//! `e = y_p − y_m`. Anti-windup is conditional: while u is saturated, adaptation that would
+//! drive u further into saturation is stopped, adaptation that brings it back is kept. (Freezing
+//! all adaptation in saturation deadlocks: gains wound up while the motor was power limited
+//! would hold u at 1 when μ then falls and the wheel heads for lock-up.)
+//!
+//! Controller states, in the solver's split form: positions `[y_m, q₁, q₂]` (reference
+//! output and the two filter states) whose rates are the first three rate states
+//! `[ẏ_m, q̇₁, q̇₂, φ₁, φ₂]`.
+
+use crate::engine::smooth::{smax, smin};
+
+/// Which axles one controller measures and drives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Arrangement {
+    /// Every locomotive axle has its own controller measuring itself (the default: under
+    /// braking the trailing axles are unloaded and would otherwise sit nearest lock-up).
+    PerAxle,
+    /// The dissertation's arrangement (ch. 5.3.3): one controller per locomotive measures the
+    /// first wheelset and drives all axles with its command.
+    FirstAxle,
+}
+
+/// Desired normalized creep force against speed, u_c(v): stand-in for Figure 5.11.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DesiredOutput {
+    /// Value at and below `low_kmh` (-). Stand-in: 0.75 (a design factor below 1).
+    pub at_low: f64,
+    /// Value at and above `high_kmh` (-). Stand-in: 0.55.
+    pub at_high: f64,
+    /// Speed up to which `at_low` holds (km/h). Stand-in: 40.
+    pub low_kmh: f64,
+    /// Speed from which `at_high` holds (km/h). Stand-in: 90.
+    pub high_kmh: f64,
+}
+
+impl Default for DesiredOutput {
+    fn default() -> Self {
+        Self { at_low: 0.75, at_high: 0.55, low_kmh: 40.0, high_kmh: 90.0 }
+    }
+}
+
+impl DesiredOutput {
+    /// u_c at a speed (m/s) and du_c/dv (s/m); linear between the two speeds, corners rounded.
+    pub fn at(&self, v_mps: f64) -> (f64, f64) {
+        let v = v_mps * 3.6;
+        let slope = (self.at_high - self.at_low) / (self.high_kmh - self.low_kmh);
+        let line = self.at_low + slope * (v - self.low_kmh);
+        let (lo, hi) = (self.at_low.min(self.at_high), self.at_low.max(self.at_high));
+        let eps = 0.02 * (hi - lo).max(1e-3);
+        let (a, da, _) = smin(line, hi, eps);
+        let (b, db, _) = smax(a, lo, eps);
+        (b, db * da * slope * 3.6)
+    }
+}
+
+/// Controller gains and design.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MracParams {
+    /// Adaptation gain γ (-). Ch. 5.3.3: 500.
+    pub gamma: f64,
+    /// Reference-model natural frequency ω_n (rad/s). Ch. 5.3.3: 5.
+    pub omega_n_rad_s: f64,
+    /// Reference-model damping ratio ζ (-). Ch. 5.3.3: 0.7.
+    pub zeta: f64,
+    /// Desired output u_c(v).
+    pub desired: DesiredOutput,
+    /// Which axles a controller measures and drives.
+    pub arrangement: Arrangement,
+    /// Initial feedforward gain φ₁ (-). Default 1: the first command is u_c itself.
+    pub initial_phi1: f64,
+    /// Initial feedback gain φ₂ (-). Default 0.
+    pub initial_phi2: f64,
+    /// Rounding of the saturation corners at u = 0 and 1 (-). Default 0.01.
+    pub saturation_rounding: f64,
+}
+
+impl Default for MracParams {
+    fn default() -> Self {
+        Self {
+            gamma: 500.0,
+            omega_n_rad_s: 5.0,
+            zeta: 0.7,
+            desired: DesiredOutput::default(),
+            arrangement: Arrangement::PerAxle,
+            initial_phi1: 1.0,
+            initial_phi2: 0.0,
+            saturation_rounding: 0.01,
+        }
+    }
+}
+
+/// Index of each controller variable in [`MracRates::partials`].
+pub mod var {
+    /// Reference output y_m.
+    pub const YM: usize = 0;
+    /// Filter state of F[r].
+    pub const Q1: usize = 1;
+    /// Filter state of F[y_p].
+    pub const Q2: usize = 2;
+    /// dy_m/dt.
+    pub const YM_D: usize = 3;
+    /// dq₁/dt.
+    pub const Q1_D: usize = 4;
+    /// dq₂/dt.
+    pub const Q2_D: usize = 5;
+    /// φ₁.
+    pub const PHI1: usize = 6;
+    /// φ₂.
+    pub const PHI2: usize = 7;
+    /// Reference input r.
+    pub const R: usize = 8;
+    /// Plant output y_p.
+    pub const YP: usize = 9;
+    /// Number of variables.
+    pub const N: usize = 10;
+}
+
+/// One evaluation of a controller: its command and the rates of its five rate states, with
+/// partials in the variables of [`var`].
+#[derive(Clone, Debug)]
+pub struct MracRates {
+    /// Unsaturated command u.
+    pub u: f64,
+    /// Saturated command in [0, 1].
+    pub u_sat: f64,
+    /// ∂u_sat/∂(variables).
+    pub d_usat: [f64; var::N],
+    /// Rates of [ẏ_m, q̇₁, q̇₂, φ₁, φ₂].
+    pub rates: [f64; 5],
+    /// ∂rate_i/∂(variables).
+    pub partials: [[f64; var::N]; 5],
+}
+
+impl MracParams {
+    /// a₁ₘ = 2ζω_n.
+    pub fn a1m(&self) -> f64 {
+        2.0 * self.zeta * self.omega_n_rad_s
+    }
+    /// a₀ₘ = b_m = ω_n².
+    pub fn a0m(&self) -> f64 {
+        self.omega_n_rad_s * self.omega_n_rad_s
+    }
+
+    /// Saturation to [0, 1] with rounded corners: value, first and second derivative.
+    pub fn saturate(&self, u: f64) -> (f64, f64, f64) {
+        let eps = self.saturation_rounding;
+        if eps == 0.0 {
+            return if (0.0..=1.0).contains(&u) { (u, 1.0, 0.0) } else { (u.clamp(0.0, 1.0), 0.0, 0.0) };
+        }
+        let d1 = u - 1.0;
+        let r1 = (d1 * d1 + eps * eps).sqrt();
+        let a = 0.5 * (u + 1.0 - r1);
+        let da = 0.5 * (1.0 - d1 / r1);
+        let dda = -0.5 * eps * eps / (r1 * r1 * r1);
+        let r2 = (a * a + eps * eps).sqrt();
+        let b = 0.5 * (a + r2);
+        let db = 0.5 * (1.0 + a / r2);
+        let ddb = 0.5 * eps * eps / (r2 * r2 * r2);
+        (b, db * da, ddb * da * da + db * dda)
+    }
+
+    /// 1 for u in [0, 1], falling smoothly (C¹, cubic) to exactly 0 at one rounding width
+    /// outside: the anti-windup gate. (The hyperbolic saturation's own slope decays only as
+    /// ε²/u², which would leak adaptation through long saturated stretches.)
+    pub fn inside(&self, u: f64) -> f64 {
+        let w = self.saturation_rounding.max(1e-9);
+        let out = if u > 1.0 {
+            (u - 1.0) / w
+        } else if u < 0.0 {
+            -u / w
+        } else {
+            0.0
+        };
+        if out >= 1.0 {
+            0.0
+        } else {
+            1.0 - out * out * (3.0 - 2.0 * out)
+        }
+    }
+
+    /// Command and rates at the variables `z` (indexed by [`var`]): (u, u_sat, rates).
+    pub fn values(&self, z: &[f64; var::N]) -> (f64, f64, [f64; 5]) {
+        use var::*;
+        let (a1, a0, bm, g) = (self.a1m(), self.a0m(), self.a0m(), self.gamma);
+        let u = z[PHI1] * z[R] - z[PHI2] * z[YP];
+        let (u_sat, _, _) = self.saturate(u);
+        let slope = self.inside(u);
+        let e = z[YP] - z[YM];
+        let fr = a1 * z[Q1_D] + a0 * z[Q1];
+        let fy = a1 * z[Q2_D] + a0 * z[Q2];
+        // Adaptation moves u at −γ·e·(r·F[r] + y_p·F[y_p]); in saturation keep it only when it
+        // points back inside. `slope` is 1 inside [0, 1] and exactly 0 beyond the rounding.
+        let toward_inside = if u > 0.5 { e * (z[R] * fr + z[YP] * fy) } else { -e * (z[R] * fr + z[YP] * fy) };
+        let inward = 0.5 * (1.0 + (toward_inside / ANTI_WINDUP_WIDTH).tanh());
+        let gate = slope + (1.0 - slope) * inward;
+        let rates = [
+            bm * z[R] - a1 * z[YM_D] - a0 * z[YM],
+            z[R] - a1 * z[Q1_D] - a0 * z[Q1],
+            z[YP] - a1 * z[Q2_D] - a0 * z[Q2],
+            -g * e * fr * gate,
+            g * e * fy * gate,
+        ];
+        (u, u_sat, rates)
+    }
+
+    /// Evaluates the controller with the partials of its rates (central differences of
+    /// [`Self::values`], which is cheap and smooth) and of u_sat (analytic).
+    pub fn rates(&self, z: &[f64; var::N]) -> MracRates {
+        use var::*;
+        let (u, u_sat, rates) = self.values(z);
+        let (_, slope, _) = self.saturate(u);
+        let mut du = [0.0; N];
+        du[PHI1] = z[R];
+        du[PHI2] = -z[YP];
+        du[R] = z[PHI1];
+        du[YP] = -z[PHI2];
+        let d_usat = du.map(|d| slope * d);
+        let mut partials = [[0.0; N]; 5];
+        for v in 0..N {
+            let h = 1e-7 * z[v].abs().max(1.0);
+            let (mut zp, mut zm) = (*z, *z);
+            zp[v] += h;
+            zm[v] -= h;
+            let (rp, rm) = (self.values(&zp).2, self.values(&zm).2);
+            for i in 0..5 {
+                partials[i][v] = (rp[i] - rm[i]) / (2.0 * h);
+            }
+        }
+        MracRates { u, u_sat, d_usat, rates, partials }
+    }
+}
+
+/// Width of the smooth switch between frozen and kept adaptation in saturation, in units of
+/// e·(r·F[r] + y_p·F[y_p]) (-).
+const ANTI_WINDUP_WIDTH: f64 = 1e-4;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn desired_output_stand_in() {
+        let d = DesiredOutput::default();
+        assert!((d.at(20.0 / 3.6).0 - 0.75).abs() < 1e-3);
+        assert!((d.at(65.0 / 3.6).0 - 0.65).abs() < 1e-3);
+        assert!((d.at(120.0 / 3.6).0 - 0.55).abs() < 1e-3);
+        assert!(d.at(10.0).0 <= 0.75 && d.at(10.0).0 >= 0.55);
+    }
+
+    #[test]
+    fn partials_match_finite_differences() {
+        let m = MracParams::default();
+        let z = [0.5, 0.02, 0.03, 0.1, -0.2, 0.05, 1.1, 0.2, 0.6, 0.55];
+        let r = m.rates(&z);
+        for v in 0..var::N {
+            let h = 3e-6;
+            let (mut zp, mut zm) = (z, z);
+            zp[v] += h;
+            zm[v] -= h;
+            let (rp, rm) = (m.rates(&zp), m.rates(&zm));
+            for i in 0..5 {
+                let fd = (rp.rates[i] - rm.rates[i]) / (2.0 * h);
+                assert!(
+                    (fd - r.partials[i][v]).abs() < 1e-4 * fd.abs().max(1.0),
+                    "rate {i} var {v}: {fd} vs {}",
+                    r.partials[i][v]
+                );
+            }
+            let fd = (rp.u_sat - rm.u_sat) / (2.0 * h);
+            assert!((fd - r.d_usat[v]).abs() < 1e-6 * fd.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn saturated_adaptation_only_brings_u_back() {
+        let m = MracParams::default();
+        // u = 2·0.6 − 0·0.5 = 1.2: saturated high. y_p above y_m (e > 0): adaptation lowers φ₁.
+        let mut z = [0.3, 0.6, 0.5, 0.0, 0.0, 0.0, 2.0, 0.0, 0.6, 0.5];
+        let up = m.values(&z).2;
+        assert!(up[3] < 0.0, "φ₁ must fall to bring u back: {}", up[3]);
+        // y_p below y_m (e < 0) would raise u further: frozen.
+        z[var::YP] = 0.2;
+        z[var::YM] = 0.6;
+        let frozen = m.values(&z).2;
+        assert!(frozen[3].abs() < 1e-6 && frozen[4].abs() < 1e-6, "{frozen:?}");
+    }
+
+    #[test]
+    fn reference_model_has_unit_dc_gain() {
+        // Integrate the reference model alone to steady state: y_m → r.
+        let m = MracParams::default();
+        let mut z = [0.0; var::N];
+        z[var::R] = 0.7;
+        let dt = 1e-3;
+        for _ in 0..10_000 {
+            let r = m.rates(&z);
+            z[var::YM] += dt * z[var::YM_D];
+            z[var::YM_D] += dt * r.rates[0];
+        }
+        assert!((z[var::YM] - 0.7).abs() < 1e-6, "{}", z[var::YM]);
+    }
+}
