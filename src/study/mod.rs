@@ -1,3 +1,5 @@
 //! Studies that reproduce the dissertation's chapters: run cases, tabulate, plot.
 
+pub mod cases;
+pub mod plot;
 pub mod seed;
