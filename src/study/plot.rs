@@ -63,6 +63,42 @@ fn range(values: impl Iterator<Item = f64>, pad_fraction: f64) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The legend corner that hides the fewest data points. The legend box is estimated as a
+/// fraction of the plot area (the SVG backend cannot measure text exactly anyway).
+fn legend_position(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let longest = panel.series.iter().map(|s| s.label.chars().count()).max().unwrap_or(0) as f64;
+    let w = (0.08 + longest * 0.0135).min(0.9);
+    let h = (0.05 + 0.055 * panel.series.len() as f64).min(0.9);
+    let candidates = [
+        (SeriesLabelPosition::UpperRight, 1.0 - w, 1.0, 1.0 - h, 1.0),
+        (SeriesLabelPosition::LowerRight, 1.0 - w, 1.0, 0.0, h),
+        (SeriesLabelPosition::UpperLeft, 0.0, w, 1.0 - h, 1.0),
+        (SeriesLabelPosition::LowerLeft, 0.0, w, 0.0, h),
+        (SeriesLabelPosition::MiddleRight, 1.0 - w, 1.0, 0.5 - h / 2.0, 0.5 + h / 2.0),
+    ];
+    let count = |(x0, x1, y0, y1): (f64, f64, f64, f64)| {
+        panel
+            .series
+            .iter()
+            .flat_map(|s| s.x.iter().zip(&s.y))
+            .filter(|(&px, &py)| {
+                let u = (px - x.0) / (x.1 - x.0);
+                let v = (py - y.0) / (y.1 - y.0);
+                // A margin around the box: curves just outside it still crowd the text.
+                u >= x0 - 0.03 && u <= x1 + 0.03 && v >= y0 - 0.03 && v <= y1 + 0.03
+            })
+            .count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, x0, x1, y0, y1) in candidates {
+        let n = count((x0, x1, y0, y1));
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    best.1
+}
+
 fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", panel.title);
     let (x0, x1) = range(panel.series.iter().flat_map(|s| s.x.iter().copied()), 0.0);
@@ -70,6 +106,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     // Start distance, speed and time axes at zero, as the dissertation's figures do.
     let x0 = if x0 >= 0.0 { 0.0 } else { x0 };
     let y0 = if y0 >= 0.0 || panel.series.iter().all(|s| s.y.iter().all(|&v| v >= 0.0)) { y0.max(0.0) } else { y0 };
+    let legend_at = legend_position(panel, (x0, x1), (y0, y1));
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 19))
         .margin(12)
@@ -91,8 +128,9 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
         let c = colour(i);
         let points: Vec<(f64, f64)> =
             s.x.iter().zip(&s.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(&x, &y)| (x, y)).collect();
-        // Every other series dashed, so that curves lying on top of each other stay visible.
-        let style = c.stroke_width(2);
+        // Every other series dashed, and the first drawn wider, so that curves lying on top
+        // of each other stay visible.
+        let style = c.stroke_width(if i == 0 { 4 } else { 2 });
         if i % 2 == 1 {
             chart.draw_series(DashedLineSeries::new(points, 7, 5, style)).map_err(e)?
         } else {
@@ -103,7 +141,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend_at)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font(("sans-serif", 14))
@@ -112,16 +150,19 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     Ok(())
 }
 
-/// Writes `panels` side by side under `caption` into an SVG file.
+/// Writes `panels` under `caption` into an SVG file: side by side up to three, else in two
+/// rows.
 pub fn write_svg(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), String> {
     let n = u32::try_from(panels.len().max(1)).map_err(|_| "too many panels".to_string())?;
-    let size = (PANEL_WIDTH_PX * n, PANEL_HEIGHT_PX + CAPTION_HEIGHT_PX);
+    let rows = if n <= 3 { 1 } else { 2 };
+    let cols = n.div_ceil(rows);
+    let size = (PANEL_WIDTH_PX * cols, PANEL_HEIGHT_PX * rows + CAPTION_HEIGHT_PX);
     let root = SVGBackend::new(path, size).into_drawing_area();
     let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
     root.fill(&WHITE).map_err(e)?;
     let (top, body) = root.split_vertically(CAPTION_HEIGHT_PX);
     top.titled(caption, ("sans-serif", 22)).map_err(e)?;
-    let areas = body.split_evenly((1, n as usize));
+    let areas = body.split_evenly((rows as usize, cols as usize));
     for (area, panel) in areas.iter().zip(panels) {
         draw_panel(area, panel)?;
     }

@@ -1,7 +1,11 @@
 //! `ptc-brake study seed`: the chapter-4 cases of the seed validation file.
 //!
 //! Every `ch4*` case is run through the public request path (JSON → [`PredictRequest`] →
-//! [`Scenario`] → [`predict`]) with a trace switched on. The study prints and writes:
+//! [`crate::engine::Scenario`] → [`predict`]) exactly as given; the table and the checks use
+//! those predictions. The traces and figures come from a second run of the same request with
+//! a trace and a tighter tolerance ([`TRACE_RTOL`]), because trace samples between implicit
+//! steps are interpolated, and at the default tolerance the interpolated wheel spin gives
+//! spurious normalized-creep swings (see `docs/study.md`). The study prints and writes:
 //!
 //! * `summary.csv`: one row per run (stopping distance and time, creep, lock-up, couplers);
 //! * `checks.csv`: one row per case, computed beside reported, with the check verdict;
@@ -19,8 +23,13 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Trace sampling interval (s): fine enough to show the slack run-in of Figure 4.5.
+/// Trace sampling interval (s).
 pub const TRACE_INTERVAL_S: f64 = 0.1;
+
+/// Relative tolerance of the trace runs (-). Against the explicit reference (notch 3,
+/// μ = 0.4), interpolated first-axle normalized creep is off by up to 0.88 at 1e-6 and by at
+/// most 0.003 at 1e-9, for about four times the work of a 1e-6 run.
+pub const TRACE_RTOL: f64 = 1e-9;
 
 /// The result of one request of a case.
 #[derive(Clone, Debug)]
@@ -31,8 +40,10 @@ pub struct Run {
     pub role: String,
     /// What distinguishes this run from the others of its case (`-` for a lone run).
     pub varies: String,
-    /// The prediction, or why there is none.
+    /// The prediction for the request as given, or why there is none.
     pub outcome: Result<Prediction, String>,
+    /// The prediction with a trace, at [`TRACE_RTOL`], for traces and figures.
+    pub traced: Result<Prediction, String>,
 }
 
 /// Pass, fail, or why neither.
@@ -150,11 +161,14 @@ fn varying_labels(requests: &[&Value]) -> Vec<String> {
         .collect()
 }
 
-/// Runs one request with a trace switched on.
-fn run_request(request: &Value) -> Result<Prediction, String> {
+/// Runs one request as given, or (`traced`) with a trace at [`TRACE_RTOL`].
+fn run_request(request: &Value, traced: bool) -> Result<Prediction, String> {
     let mut req: PredictRequest =
         serde_json::from_value(request.clone()).map_err(|e| format!("malformed request: {e}"))?;
-    req.output = Some(OutputSpec { trace: Some(true), trace_interval_s: Some(TRACE_INTERVAL_S) });
+    if traced {
+        req.output = Some(OutputSpec { trace: Some(true), trace_interval_s: Some(TRACE_INTERVAL_S) });
+        req.model.get_or_insert_with(Default::default).rtol = Some(TRACE_RTOL);
+    }
     let scenario = req.into_scenario().map_err(|e| format!("invalid request: {e}"))?;
     predict(&scenario, &Budget::unlimited()).map_err(|e| format!("engine: {e}"))
 }
@@ -164,7 +178,13 @@ fn run_case(case: &Case) -> Vec<Run> {
     let labels = varying_labels(&runs.iter().map(|(_, r)| r).collect::<Vec<_>>());
     runs.into_iter()
         .zip(labels)
-        .map(|((role, request), varies)| Run { case_id: case.id.clone(), role, varies, outcome: run_request(&request) })
+        .map(|((role, request), varies)| Run {
+            case_id: case.id.clone(),
+            role,
+            varies,
+            outcome: run_request(&request, false),
+            traced: run_request(&request, true),
+        })
         .collect()
 }
 
@@ -441,7 +461,7 @@ pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
 fn trace_csv(runs: &[&Run]) -> String {
     let couplers = runs
         .iter()
-        .filter_map(|r| r.outcome.as_ref().ok()?.trace.as_ref()?.coupler_force_kn.first().map(Vec::len))
+        .filter_map(|r| r.traced.as_ref().ok()?.trace.as_ref()?.coupler_force_kn.first().map(Vec::len))
         .max()
         .unwrap_or(0);
     let mut s = String::from(
@@ -452,7 +472,7 @@ fn trace_csv(runs: &[&Run]) -> String {
     }
     s.push('\n');
     for r in runs {
-        let Some(tr) = r.outcome.as_ref().ok().and_then(|p| p.trace.as_ref()) else { continue };
+        let Some(tr) = r.traced.as_ref().ok().and_then(|p| p.trace.as_ref()) else { continue };
         let at = |v: &Vec<f64>, i: usize| v.get(i).map(|x| format!("{x}")).unwrap_or_default();
         for i in 0..tr.time_s.len() {
             let _ = write!(
@@ -496,6 +516,8 @@ enum Quantity {
     MaxCreep,
     /// Every coupler force of the (single) run (kN).
     Couplers,
+    /// The first coupler's force of each run (kN), with its computed peak in the legend.
+    FirstCoupler,
 }
 
 impl Quantity {
@@ -503,11 +525,12 @@ impl Quantity {
         match self {
             Quantity::Distance => ("Distance travelled", "distance (m)"),
             Quantity::Speed => ("Train speed", "speed (km/h)"),
-            Quantity::SpeedMinusFirst => ("Speed difference", "speed difference (km/h)"),
+            Quantity::SpeedMinusFirst => ("Mean train speed difference", "speed difference (km/h)"),
             Quantity::DistanceMinusFirst => ("Distance difference", "distance difference (m)"),
             Quantity::FirstAxleCreep => ("Normalized creep force, first wheelset", "F_cr / (μN) (-)"),
             Quantity::MaxCreep => ("Largest normalized creep force, any axle", "max F_cr / (μN) (-)"),
             Quantity::Couplers => ("Coupler forces (buff < 0 < draft)", "coupler force (kN)"),
+            Quantity::FirstCoupler => ("Coupler 1 force (buff < 0 < draft)", "coupler force (kN)"),
         }
     }
 }
@@ -535,7 +558,7 @@ const FIGURES: &[FigureSpec] = &[
             ("ch4.3-slack", "compare_with", "no slack (linear coupler)"),
             ("ch4.3-slack", "request", "slack 0.03 m"),
         ],
-        panels: &[Quantity::Distance, Quantity::Speed, Quantity::SpeedMinusFirst],
+        panels: &[Quantity::Distance, Quantity::Speed, Quantity::SpeedMinusFirst, Quantity::FirstCoupler],
     },
     FigureSpec {
         file: "fig4_10_notch1_72kmh.svg",
@@ -647,6 +670,19 @@ fn panel_series(q: Quantity, runs: &[(&Prediction, &str)]) -> Vec<Series> {
                 out.push(Series { label: label.to_string(), x: t.time_s, y });
             }
         }
+        Quantity::FirstCoupler => {
+            for (p, label) in runs {
+                let t = tr(p);
+                let y = t.coupler_force_kn.iter().map(|row| row.first().copied().unwrap_or(f64::NAN)).collect();
+                // A slack impact can be far shorter than the sampling interval; name the peak
+                // the engine found so the plot does not hide it.
+                let label = match p.coupler_envelope.first() {
+                    Some(c) => format!("{label} (peak buff {:.0} kN at {:.2} s)", c.max_buff_kn, c.max_buff_time_s),
+                    None => label.to_string(),
+                };
+                out.push(Series { label, x: t.time_s, y });
+            }
+        }
         Quantity::Couplers => {
             if let Some((p, _)) = runs.first() {
                 let t = tr(p);
@@ -667,7 +703,7 @@ fn write_figures(runs: &[Run], out: &Path) -> Result<Vec<PathBuf>, String> {
         let mut selected = Vec::new();
         let mut missing = Vec::new();
         for (case, role, label) in fig.runs {
-            match runs.iter().find(|r| r.case_id == *case && r.role == *role).map(|r| r.outcome.as_ref()) {
+            match runs.iter().find(|r| r.case_id == *case && r.role == *role).map(|r| r.traced.as_ref()) {
                 Some(Ok(p)) => selected.push((p, *label)),
                 _ => missing.push(format!("{case} {role}")),
             }
@@ -732,7 +768,11 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
 
     let errors: Vec<String> = runs
         .iter()
-        .filter_map(|r| r.outcome.as_ref().err().map(|e| format!("{} {}: {e}", r.case_id, r.role)))
+        .flat_map(|r| {
+            let as_given = r.outcome.as_ref().err().map(|e| format!("{} {}: {e}", r.case_id, r.role));
+            let traced = r.traced.as_ref().err().map(|e| format!("{} {} (trace run): {e}", r.case_id, r.role));
+            as_given.into_iter().chain(traced)
+        })
         .collect();
     if errors.is_empty() {
         Ok(())
