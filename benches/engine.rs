@@ -1,1 +1,121 @@
-fn main() {}
+//! Engine benchmarks (divan): whole braking runs to standstill.
+//!
+//! * `three_car`: case `ch4.5.1-loaded` of the seed file (1 locomotive + 2 loaded wagons,
+//!   54 km/h, μ 0.4, DC notch 2, seed resistance), implicit Rosenbrock against the explicit
+//!   Dormand–Prince reference.
+//! * `full_fidelity`: 1 locomotive + n − 1 loaded wagons, 54 km/h, notch 2, n = 4, 30, 150.
+//! * `reduced_fidelity`: the same for n = 150.
+//!
+//! Before the timings, `main` prints each scenario's solver statistics (steps, LU
+//! factorizations, states) from one run, so BENCHMARKS.md can put work beside time.
+//! Sample counts are small so that `cargo bench` finishes in minutes: the explicit reference
+//! alone takes seconds per run.
+
+use divan::{black_box, Bencher};
+use ptc_brake::api::PredictRequest;
+use ptc_brake::engine::scenario::{Fidelity, SolverKind};
+use ptc_brake::engine::vehicle::VehicleParams;
+use ptc_brake::engine::{predict, Budget, Scenario};
+
+/// The `ch4.5.1-loaded` request, read from the project's copy of the seed file so the bench
+/// runs exactly the validated case.
+fn three_car(solver: SolverKind) -> Scenario {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/seed-cases.json");
+    let text = std::fs::read_to_string(path).expect("seed cases file");
+    let file: serde_json::Value = serde_json::from_str(&text).expect("seed cases JSON");
+    let cases = file["cases"].as_array().expect("cases array");
+    let case = cases.iter().find(|c| c["id"] == "ch4.5.1-loaded").expect("case ch4.5.1-loaded");
+    let req: PredictRequest = serde_json::from_value(case["request"].clone()).expect("request");
+    let mut s = req.into_scenario().expect("valid request");
+    s.model.solver = solver;
+    s
+}
+
+/// 1 locomotive + `vehicles` − 1 loaded wagons, 54 km/h, μ 0.4, DC notch 2.
+fn train(vehicles: usize, fidelity: Fidelity) -> Scenario {
+    let mut consist = vec![VehicleParams::locomotive_sd90mac()];
+    consist.extend(std::iter::repeat_with(VehicleParams::wagon_loaded).take(vehicles - 1));
+    let mut s = Scenario::seed_notch(consist, 54.0, 0.4, 2);
+    s.model.fidelity = fidelity;
+    s
+}
+
+fn run(s: &Scenario) {
+    let p = predict(black_box(s), &Budget::unlimited()).expect("prediction");
+    black_box(p);
+}
+
+#[divan::bench(name = "three_car_implicit", sample_count = 30, sample_size = 1)]
+fn three_car_implicit(b: Bencher) {
+    let s = three_car(SolverKind::Implicit);
+    b.bench(|| run(&s));
+}
+
+#[divan::bench(name = "three_car_explicit_reference", sample_count = 3, sample_size = 1)]
+fn three_car_explicit(b: Bencher) {
+    let s = three_car(SolverKind::ExplicitReference);
+    b.bench(|| run(&s));
+}
+
+#[divan::bench(args = [4, 30, 150], sample_count = 10, sample_size = 1)]
+fn full_fidelity(b: Bencher, vehicles: usize) {
+    let s = train(vehicles, Fidelity::Full);
+    b.bench(|| run(&s));
+}
+
+#[divan::bench(args = [150], sample_count = 10, sample_size = 1)]
+fn reduced_fidelity(b: Bencher, vehicles: usize) {
+    let s = train(vehicles, Fidelity::Reduced);
+    b.bench(|| run(&s));
+}
+
+/// One run of each scenario, its solver statistics printed as a Markdown table.
+fn print_solver_statistics() {
+    let scenarios: Vec<(String, Scenario)> = vec![
+        ("three_car_implicit".into(), three_car(SolverKind::Implicit)),
+        ("three_car_explicit_reference".into(), three_car(SolverKind::ExplicitReference)),
+        ("full_fidelity 4".into(), train(4, Fidelity::Full)),
+        ("full_fidelity 30".into(), train(30, Fidelity::Full)),
+        ("full_fidelity 150".into(), train(150, Fidelity::Full)),
+        ("reduced_fidelity 150".into(), train(150, Fidelity::Reduced)),
+    ];
+    println!("| scenario | method | states | steps | rejected | rhs evals | jacobians | LU factorizations | stopping distance (m) | wall time, this run (ms) |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (name, s) in &scenarios {
+        match predict(s, &Budget::unlimited()) {
+            Ok(p) => {
+                let r = &p.solver;
+                println!(
+                    "| {name} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |",
+                    r.method,
+                    r.states,
+                    r.steps,
+                    r.rejected_steps,
+                    r.rhs_evals,
+                    r.jacobian_evals,
+                    r.lu_factorizations,
+                    p.stopping_distance_m.map(|d| format!("{d:.2}")).unwrap_or_else(|| "did not stop".into()),
+                    r.wall_time_ms
+                );
+            }
+            Err(e) => println!("| {name} | error: {e} | | | | | | | | |"),
+        }
+    }
+    // The bench's seed_notch trains use the same defaults as the seed file's requests; say
+    // so (or not) rather than assume it.
+    let same = three_car(SolverKind::Implicit) == {
+        let mut s = train(3, Fidelity::Full);
+        s.model.solver = SolverKind::Implicit;
+        s
+    };
+    println!("\nseed_notch(3 vehicles) equals the ch4.5.1-loaded request's scenario: {same}\n");
+}
+
+fn main() {
+    // Statistics only when asked for: `cargo bench` passes `--bench`, and divan's own
+    // filters still apply to the timings.
+    if std::env::var_os("PTC_BENCH_STATS").is_some() {
+        print_solver_statistics();
+    }
+    divan::main();
+}
