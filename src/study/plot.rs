@@ -137,7 +137,14 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
             chart.draw_series(LineSeries::new(points, style)).map_err(e)?
         }
         .label(&s.label)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(3)));
+        .legend(move |(x, y)| {
+            // The legend sample matches the curve: two dashes for dashed series.
+            let w = c.stroke_width(3);
+            let dashed = i % 2 == 1;
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (if dashed { 8 } else { 22 }, 0)], w)
+                + PathElement::new(if dashed { vec![(14, 0), (22, 0)] } else { vec![] }, w)
+        });
     }
     chart
         .configure_series_labels()
