@@ -120,10 +120,14 @@ fn every_chapter_4_case_is_covered_here() {
         "ch4.5.5-mu0.4-all-notches",
         "ch4.5.3-speeds",
     ];
+    let chapter_5 = ["ch5.4.2-dc", "ch5.4.2-ac", "ch5.4.1-dc", "ch5.4.1-ac"];
     for c in seed_cases()["cases"].as_array().unwrap() {
         let id = c["id"].as_str().unwrap();
         if id.starts_with("ch4") {
             assert!(known.contains(&id), "chapter-4 case {id} has no test");
+        }
+        if id.starts_with("ch5") {
+            assert!(chapter_5.contains(&id), "chapter-5 case {id} has no test");
         }
     }
 }
@@ -135,4 +139,54 @@ fn project_copy_matches_shared_file_when_present() {
         let shared: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(shared, seed_cases(), "refresh tests/data/seed-cases.json from ../shared/validation");
     }
+}
+
+/// Chapter 5: MRAC on the distance-varying adhesion stand-in (Figure 5.30) and the time-
+/// varying one (Figure 5.14), DC and AC.
+fn chapter_5(id: &str, target_m: Option<f64>, max_creepage: f64) {
+    let c = case(id);
+    let p = run(&scenario(&c["request"]));
+    let ctrl = p.controller.clone().expect("MRAC reports its tracking");
+    println!(
+        "{id}: {:?} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, couplers {:.0} kN, tracking RMS {:.4} (worst {:.4}), {} steps",
+        p.stopping_distance_m,
+        p.wheel_lockup,
+        p.adhesion_limit_time_s,
+        p.max_creepage,
+        p.max_coupler_force_kn,
+        ctrl.tracking_rms,
+        ctrl.worst_tracking_rms,
+        p.solver.steps
+    );
+    if let Some(t) = target_m {
+        within(id, p.stopping_distance_m.unwrap(), t, 10.0);
+    }
+    assert!(!p.wheel_lockup, "{id}: no wheel lock-up");
+    assert!(p.max_coupler_force_kn < 1100.0, "{id}: couplers below 1,100 kN");
+    assert!(ctrl.tracking_rms < 0.15, "{id}: y_p tracks y_m, RMS {}", ctrl.tracking_rms);
+    assert!(ctrl.worst_tracking_rms < 0.15, "{id}: every controlled axle tracks");
+    assert!(p.max_creepage <= max_creepage, "{id}: creepage {} above {max_creepage}", p.max_creepage);
+}
+
+#[test]
+fn chapter_5_dc_distance_profile() {
+    // The independent implementation kept creepage at or below 2.1 % on this profile.
+    chapter_5("ch5.4.2-dc", Some(1371.0), 0.021);
+}
+
+#[test]
+fn chapter_5_ac_distance_profile() {
+    chapter_5("ch5.4.2-ac", Some(1415.0), 0.021);
+}
+
+#[test]
+fn chapter_5_dc_time_profile() {
+    // μ falls by up to 2.75× in one step here; a brief creepage peak below the 5 % slide
+    // threshold is allowed (api.md), a slide is not.
+    chapter_5("ch5.4.1-dc", None, 0.05);
+}
+
+#[test]
+fn chapter_5_ac_time_profile() {
+    chapter_5("ch5.4.1-ac", None, 0.05);
 }

@@ -281,6 +281,12 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         Flow::Continue
     };
 
+    // Trace samples are landed on, not interpolated: between steps the cubic interpolant does
+    // not follow the fast wheel-spin and creep states.
+    let extra_breakpoints: Vec<f64> = match s.output.trace_interval_s {
+        Some(dt) => (1..).map(|k| k as f64 * dt).take_while(|&t| t < s.model.max_time_s).collect(),
+        None => Vec::new(),
+    };
     let (stats, method): (Stats, &str) = match s.model.solver {
         SolverKind::Implicit => {
             let st = Settings {
@@ -289,6 +295,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 h_max: 2.0,
                 max_steps: 2_000_000,
                 deadline: budget.deadline,
+                extra_breakpoints: extra_breakpoints.clone(),
             };
             (rosenbrock::integrate(model, 0.0, &y0, &st, &mut observer)?, "rosenbrock23")
         }
@@ -299,6 +306,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 h_max: 1e-3,
                 max_steps: 200_000_000,
                 deadline: budget.deadline,
+                extra_breakpoints: extra_breakpoints.clone(),
             };
             (explicit::integrate(model, 0.0, &y0, &st, &mut observer)?, "dopri5")
         }

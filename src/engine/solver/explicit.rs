@@ -29,7 +29,7 @@ pub fn integrate(
 ) -> Result<Stats, SolveError> {
     let n = sys.n();
     let atol = sys.atol();
-    let breaks = sorted_breakpoints(sys, t0);
+    let breaks = sorted_breakpoints(sys, t0, &settings.extra_breakpoints);
     let mut next_break = 0usize;
     let mut stats = Stats::default();
     let mut k: Vec<Vec<f64>> = (0..7).map(|_| vec![0.0; n]).collect();

@@ -202,6 +202,9 @@ pub struct Settings {
     pub max_steps: usize,
     /// Wall-clock deadline.
     pub deadline: Option<Instant>,
+    /// Times to land steps on besides the model's own breakpoints (trace samples, so they are
+    /// exact step ends rather than interpolated).
+    pub extra_breakpoints: Vec<f64>,
 }
 
 /// Weighted max-norm of an error estimate.
@@ -219,8 +222,9 @@ pub(crate) fn error_norm(err: &[f64], y0: &[f64], y1: &[f64], atol: &[f64], rtol
 }
 
 /// Breakpoints after `t`, sorted and deduplicated.
-pub(crate) fn sorted_breakpoints(sys: &dyn System, t0: f64) -> Vec<f64> {
-    let mut b: Vec<f64> = sys.time_breakpoints().into_iter().filter(|&x| x > t0 && x.is_finite()).collect();
+pub(crate) fn sorted_breakpoints(sys: &dyn System, t0: f64, extra: &[f64]) -> Vec<f64> {
+    let mut b: Vec<f64> =
+        sys.time_breakpoints().into_iter().chain(extra.iter().copied()).filter(|&x| x > t0 && x.is_finite()).collect();
     b.sort_by(f64::total_cmp);
     b.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
     b

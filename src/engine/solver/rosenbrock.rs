@@ -87,7 +87,7 @@ pub fn integrate(
     let np = sys.n_pos();
     let rate = sys.rate_index().to_vec();
     let atol = sys.atol();
-    let breaks = sorted_breakpoints(sys, t0);
+    let breaks = sorted_breakpoints(sys, t0, &settings.extra_breakpoints);
     let mut next_break = 0usize;
     let mut stats = Stats::default();
 

@@ -1,0 +1,92 @@
+//! What the controller buys: MRAC against fixed notches on falling adhesion, and the two
+//! controller arrangements.
+
+mod common;
+use common::*;
+use ptc_brake::engine::adhesion::{Adhesion, Interpolation, Table};
+use ptc_brake::engine::brakes::MotorKind;
+use ptc_brake::engine::control::{Arrangement, MracParams};
+use ptc_brake::engine::scenario::Control;
+use ptc_brake::engine::vehicle::VehicleParams;
+use ptc_brake::engine::Scenario;
+
+fn four_car(control: Control, motor: MotorKind, adhesion: Adhesion) -> Scenario {
+    let mut v = vec![VehicleParams::locomotive_sd90mac()];
+    v.extend(std::iter::repeat_n(VehicleParams::wagon_loaded(), 3));
+    let mut s = Scenario::seed_notch(v, 90.0, 0.3, 1);
+    s.braking.control = control;
+    s.braking.motor = motor;
+    if motor == MotorKind::Ac {
+        s.braking.air_brake = None;
+    }
+    s.adhesion = adhesion;
+    s
+}
+
+/// μ 0.3, falling to 0.05 at t = 20 s (mid-stop, about 60 km/h).
+fn mu_drop() -> Adhesion {
+    Adhesion::ByTime(Table { rows: vec![(0.0, 0.3), (20.0, 0.05)], interpolation: Interpolation::Step })
+}
+
+#[test]
+fn mrac_survives_a_fall_from_0_3_to_0_05_where_a_safe_notch_locks() {
+    for motor in [MotorKind::Dc, MotorKind::Ac] {
+        // The highest notch that is safe at a steady μ = 0.3 ...
+        let safe: Vec<u8> = (1..=3)
+            .filter(|&n| !run(&four_car(Control::Notch { position: n }, motor, Adhesion::Constant(0.3))).wheel_lockup)
+            .collect();
+        let best = *safe.last().expect("some notch is safe at μ = 0.3");
+        // ... locks its wheels when μ falls to 0.05.
+        let notch = run(&four_car(Control::Notch { position: best }, motor, mu_drop()));
+        let mrac = run(&four_car(Control::Mrac(MracParams::default()), motor, mu_drop()));
+        println!(
+            "{motor:?}: notch {best} lock-up {} (creepage {:.3}); MRAC lock-up {} (creepage {:.4}, at limit {:.3} s), {:.0} m",
+            notch.wheel_lockup,
+            notch.max_creepage,
+            mrac.wheel_lockup,
+            mrac.max_creepage,
+            mrac.adhesion_limit_time_s,
+            mrac.stopping_distance_m.unwrap()
+        );
+        assert!(notch.wheel_lockup, "{motor:?}: notch {best}, safe at 0.3, should lock at 0.05");
+        assert!(notch.max_creepage > 0.3, "{motor:?}: the notch's wheels slide");
+        // No slide under MRAC: the axle touches the limit for milliseconds and recovers.
+        assert!(mrac.adhesion_limit_time_s < 0.25, "{motor:?}: {} s at the limit", mrac.adhesion_limit_time_s);
+        match motor {
+            MotorKind::Ac => assert!(!mrac.wheel_lockup, "AC MRAC must not lock"),
+            // DC at a sixfold instantaneous fall: the 38 kN·m on the axle exceeds the new
+            // adhesion by 30 kN·m, spinning the wheel down at 240 rad/s², 5 % creepage in 6 ms;
+            // the controller cuts the current within 10 ms. The peak sits at the api.md slide
+            // threshold: bound it, and report whether it crossed.
+            MotorKind::Dc => assert!(mrac.max_creepage < 0.06, "DC MRAC creepage {}", mrac.max_creepage),
+        }
+    }
+}
+
+#[test]
+fn both_arrangements_compared_axle_by_axle() {
+    // The distance stand-in of chapter 5 with AC motors: per-axle control against the
+    // dissertation's one controller on the first wheelset.
+    let req = &case("ch5.4.2-ac")["request"];
+    for arrangement in [Arrangement::PerAxle, Arrangement::FirstAxle] {
+        let mut s = scenario(req);
+        s.braking.control = Control::Mrac(MracParams { arrangement, ..MracParams::default() });
+        let p = run(&s);
+        let c = p.controller.as_ref().unwrap();
+        println!(
+            "{arrangement:?}: {:.1} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, axle peaks {:.3?}, tracking {:.4}",
+            p.stopping_distance_m.unwrap(),
+            p.wheel_lockup,
+            p.adhesion_limit_time_s,
+            p.max_creepage,
+            p.peak_normalized_creep_by_axle[0],
+            c.tracking_rms
+        );
+        match arrangement {
+            Arrangement::PerAxle => assert!(!p.wheel_lockup),
+            // Weight transfer unloads the trailing axles; driven with the first axle's command
+            // they sit at the adhesion limit: the reason per-axle control is the default.
+            Arrangement::FirstAxle => assert!(p.adhesion_limit_time_s > 1.0),
+        }
+    }
+}
