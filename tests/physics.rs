@@ -138,10 +138,11 @@ fn explicit_reference_agrees_with_implicit_on_a_short_stop() {
 }
 
 #[test]
-fn reduced_fidelity_within_2_percent_of_full_on_chapter_4() {
-    for id in
-        ["ch4.4-simpack", "ch4.5.1-loaded", "ch4.5.1-empty", "ch4.5.6-five-cars", "ch4.5.6-eight-cars", "ch4.5.4-drag"]
-    {
+fn reduced_fidelity_within_2_percent_of_full_on_chapters_4_and_5() {
+    let chapter_4 =
+        ["ch4.4-simpack", "ch4.5.1-loaded", "ch4.5.1-empty", "ch4.5.6-five-cars", "ch4.5.6-eight-cars", "ch4.5.4-drag"];
+    let chapter_5 = ["ch5.4.2-dc", "ch5.4.2-ac", "ch5.4.1-dc", "ch5.4.1-ac"];
+    for id in chapter_4.into_iter().chain(chapter_5) {
         let s = scenario(&case(id)["request"]);
         let full = distance(&s);
         let mut r = s.clone();

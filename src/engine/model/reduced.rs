@@ -6,19 +6,27 @@
 //! resistances, brakes and μ follow the same laws as the full model.
 
 use super::forces::Sink;
-use super::{Observation, TrainModel};
+use super::{ControllerObservation, Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
+use crate::engine::control::MracParams;
 use crate::engine::coupler::CouplerParams;
 use crate::engine::resistance::RollingResistance;
+use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
+use crate::engine::smooth::{smax, smin, CORNER};
 use crate::engine::solver::{Jacobian, System};
 use crate::engine::track::Track;
 use crate::engine::vehicle::{VehicleKind, VehicleParams};
 
-/// The reduced model of a scenario: y = [x_1..x_n, v_1..v_n].
+/// The reduced model of a scenario: y = [x_1..x_n, y_m of each locomotive | v_1..v_n,
+/// ẏ_m of each locomotive].
 pub struct ReducedModel {
+    /// Reference-model index of each vehicle, for locomotives under MRAC.
+    ctrl_of: Vec<Option<usize>>,
+    n_ctrl: usize,
+    mrac: Option<MracParams>,
     cars: Vec<VehicleParams>,
     x0: Vec<f64>,
     m_eff: Vec<f64>,
@@ -42,10 +50,29 @@ impl ReducedModel {
     /// Builds the model.
     pub fn new(s: &Scenario) -> Self {
         let n = s.vehicles.len();
+        let mrac = match &s.braking.control {
+            Control::Mrac(m) => Some(m.clone()),
+            Control::Notch { .. } => None,
+        };
+        let mut n_ctrl = 0;
+        let ctrl_of: Vec<Option<usize>> = s
+            .vehicles
+            .iter()
+            .map(|v| {
+                (mrac.is_some() && v.kind == VehicleKind::Locomotive).then(|| {
+                    n_ctrl += 1;
+                    n_ctrl - 1
+                })
+            })
+            .collect();
+        let np = n + n_ctrl;
         let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();
         let mut breakpoints = s.braking.application.breakpoints().to_vec();
         breakpoints.extend(s.adhesion.time_breakpoints());
         Self {
+            ctrl_of,
+            n_ctrl,
+            mrac,
             cars: s.vehicles.clone(),
             x0: s.vehicle_centres_m(),
             m_eff: s.vehicles.iter().map(|v| v.effective_mass_kg()).collect(),
@@ -62,7 +89,7 @@ impl ReducedModel {
                     }
                 })
                 .collect(),
-            rate: (0..n).collect(),
+            rate: (0..np).collect(),
             adhesion: s.adhesion.clone(),
             track: s.track.clone(),
             level: s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty(),
@@ -71,76 +98,108 @@ impl ReducedModel {
             ellipse: s.model.contact.ellipse(),
             scenario: s.clone(),
             eps: s.model.low_speed_mps / 10.0,
-            momentum: s.vehicles.iter().enumerate().map(|(i, v)| (n + i, v.total_mass_kg() / total)).collect(),
+            momentum: s.vehicles.iter().enumerate().map(|(i, v)| (np + i, v.total_mass_kg() / total)).collect(),
             breakpoints,
         }
     }
 
-    /// Brake torque demanded on one axle at speed v (N·m) and its derivative in v.
-    fn torque(&self, t: f64, kind: VehicleKind, v: f64, r0: f64) -> (f64, f64) {
+    /// Dynamic-brake torque a locomotive axle can give at speed v (N·m) and d/dv.
+    fn available(&self, v: f64, r0: f64) -> (f64, f64) {
         let b = &self.scenario.braking;
-        let mut tq = 0.0;
-        let mut dtq = 0.0;
-        if kind == VehicleKind::Locomotive {
-            let cmd = b.application.factor(t) * b.control.notch_fraction().unwrap_or(0.0);
-            if cmd > 0.0 {
-                let (a, d) = match b.motor {
-                    MotorKind::Dc => b.dc.available_torque(v),
-                    MotorKind::Ac => {
-                        let (a, dw) = b.ac.available_torque(v / r0, r0);
-                        (a, dw / r0)
-                    }
-                };
-                tq += cmd * a;
-                dtq += cmd * d;
+        match b.motor {
+            MotorKind::Dc => b.dc.available_torque(v),
+            MotorKind::Ac => {
+                let (a, dw) = b.ac.available_torque(v / r0, r0);
+                (a, dw / r0)
             }
         }
-        if let Some(ab) = &b.air_brake {
-            let (a, d) = ab.schedule(v);
-            let th = (v / self.eps).tanh();
-            tq += a * th;
-            dtq += d * th + a * (1.0 - th * th) / self.eps;
+    }
+
+    /// Air-brake torque at speed v (N·m) and d/dv.
+    fn air(&self, v: f64) -> (f64, f64) {
+        match &self.scenario.braking.air_brake {
+            Some(ab) => {
+                let (a, d) = ab.schedule(v);
+                let th = (v / self.eps).tanh();
+                (a * th, d * th + a * (1.0 - th * th) / self.eps)
+            }
+            None => (0.0, 0.0),
         }
-        (tq, dtq)
     }
 
     fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
         let n = self.cars.len();
+        let np = n + self.n_ctrl;
+        let app = self.scenario.braking.application.factor(t);
         for i in 0..n {
             let p = &self.cars[i];
-            let (x, v) = (y[i], y[n + i]);
+            let (x, v) = (y[i], y[np + i]);
             let m = self.m_eff[i];
             let r0 = p.wheel_radius_m;
             let nax = p.axles();
-            let (tq, dtq) = self.torque(t, p.kind, v, r0);
             let ad = self.adhesion.at(t, self.x0[i] + x, v);
             let cap = ad.mu * self.n0[i];
-            let demand = tq / r0;
+            let (air_t, dair) = self.air(v);
+            // Dynamic brake per axle as a force at the rail (N) with partials in v, x and y_m.
+            let (mut dyn_f, mut dyn_dv, mut dyn_dx, mut dyn_dym) = (0.0, 0.0, 0.0, 0.0);
+            if p.kind == VehicleKind::Locomotive {
+                let (avail, davail) = self.available(v, r0);
+                match (self.ctrl_of[i], &self.mrac) {
+                    (Some(k), Some(mp)) => {
+                        let (ym, ymd) = (y[n + k], y[np + n + k]);
+                        // The reference model, driven by r = envelope × u_c(v).
+                        let (uc, duc) = mp.desired.at(v);
+                        let (a1, a0) = (mp.a1m(), mp.a0m());
+                        sink.apply(
+                            &[(n + k, 1.0)],
+                            a0 * (app * uc) - a1 * ymd - a0 * ym,
+                            &[(np + i, a0 * app * duc), (np + n + k, -a1), (n + k, -a0)],
+                        );
+                        // The axle's total creep force tracks y_m·μN (y_p sees both brakes): the
+                        // motor gives what the air brake leaves, within its limit.
+                        let eps = CORNER * cap;
+                        let (want, dw_t, _) = smax(ym * cap - air_t / r0, 0.0, eps);
+                        let (f, d_want, d_motor) = smin(want, avail / r0, eps);
+                        dyn_f = f;
+                        dyn_dym = d_want * dw_t * cap;
+                        dyn_dv = d_want * dw_t * (ym * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
+                        dyn_dx = d_want * dw_t * ym * self.n0[i] * ad.d_position;
+                    }
+                    _ => {
+                        let cmd = app * self.scenario.braking.control.notch_fraction().unwrap_or(0.0);
+                        dyn_f = cmd * avail / r0;
+                        dyn_dv = cmd * davail / r0;
+                    }
+                }
+            }
+            let demand = dyn_f + air_t / r0;
             // Quasi-static spin: the axle's creep force carries the brake up to μN.
-            let (f_axle, df_v, df_x) = if demand.abs() < cap {
-                (demand, dtq / r0, 0.0)
+            let (f_axle, df_v, df_x, df_ym) = if demand.abs() < cap {
+                (demand, dyn_dv + dair / r0, dyn_dx, dyn_dym)
             } else {
-                (
-                    cap * demand.signum(),
-                    self.n0[i] * ad.d_speed * demand.signum(),
-                    self.n0[i] * ad.d_position * demand.signum(),
-                )
+                let sg = demand.signum();
+                (cap * sg, self.n0[i] * ad.d_speed * sg, self.n0[i] * ad.d_position * sg, 0.0)
             };
             let (frr, dfrr) = self.rolling.force(self.w_ws_t[i], v, self.eps);
             let fd = self.drag[i] * v * v.abs();
             let dfd = 2.0 * self.drag[i] * v.abs();
             let k = nax as f64;
-            sink.apply(&[(i, -1.0 / m)], k * (f_axle + frr) + fd, &[(n + i, k * (df_v + dfrr) + dfd), (i, k * df_x)]);
+            let ym_col = self.ctrl_of[i].map(|c| n + c).unwrap_or(i);
+            sink.apply(
+                &[(i, -1.0 / m)],
+                k * (f_axle + frr) + fd,
+                &[(np + i, k * (df_v + dfrr) + dfd), (i, k * df_x), (ym_col, k * df_ym)],
+            );
             if !self.level {
                 let (f, df) = self.track.force_at(self.x0[i] + x, p.total_mass_kg(), GRAVITY_MPS2);
                 sink.apply(&[(i, -1.0 / m)], f, &[(i, df)]);
             }
             if i + 1 < n {
-                let cp = self.coupler.force(x - y[i + 1], v - y[n + i + 1]);
+                let cp = self.coupler.force(x - y[i + 1], v - y[np + i + 1]);
                 sink.apply(
                     &[(i, -1.0 / m), (i + 1, 1.0 / self.m_eff[i + 1])],
                     cp.force_n,
-                    &[(i, cp.d_disp), (i + 1, -cp.d_disp), (n + i, cp.d_rate), (n + i + 1, -cp.d_rate)],
+                    &[(i, cp.d_disp), (i + 1, -cp.d_disp), (np + i, cp.d_rate), (np + i + 1, -cp.d_rate)],
                 );
                 if let Some(o) = obs.as_deref_mut() {
                     o.coupler_force_n[i] = cp.force_n;
@@ -149,11 +208,7 @@ impl ReducedModel {
             if let Some(o) = obs.as_deref_mut() {
                 let fnorm = if cap > 0.0 { (demand.abs() / cap).min(1.0) } else { 0.0 };
                 let xi = if fnorm >= 1.0 { 1.0 } else { self.creepage_for(fnorm, 0.5 * self.n0[i], ad.mu) };
-                let dyn_t = if p.kind == VehicleKind::Locomotive {
-                    self.torque(t, p.kind, v, r0).0 - self.air_only(v)
-                } else {
-                    0.0
-                };
+                let dyn_t = dyn_f * r0;
                 for q in 0..nax {
                     o.normalized_creep[i][q] = fnorm;
                     o.creepage[i][q] = xi;
@@ -161,7 +216,23 @@ impl ReducedModel {
                     o.axle_speed_mps[i][q] = v;
                     o.mu[i][q] = ad.mu;
                     o.dynamic_torque_nm[i][q] = dyn_t;
-                    o.air_torque_nm[i][q] = self.air_only(v);
+                    o.air_torque_nm[i][q] = air_t;
+                }
+                if let (Some(k), Some(mp)) = (self.ctrl_of[i], &self.mrac) {
+                    let ym = y[n + k];
+                    o.controllers.push(ControllerObservation {
+                        plant_output: fnorm,
+                        reference_output: ym,
+                        reference_input: app * mp.desired.at(v).0,
+                        command: if p.kind == VehicleKind::Locomotive {
+                            (dyn_t / self.available(v, r0).0.max(1e-9)).min(1.0)
+                        } else {
+                            0.0
+                        },
+                        saturated: ym * cap >= self.available(v, r0).0 / r0,
+                        phi1: 1.0,
+                        phi2: 0.0,
+                    });
                 }
                 if i == 0 {
                     let b = &self.scenario.braking;
@@ -172,10 +243,6 @@ impl ReducedModel {
                 }
             }
         }
-    }
-
-    fn air_only(&self, v: f64) -> f64 {
-        self.scenario.braking.air_brake.map(|ab| ab.schedule(v).0 * (v / self.eps).tanh()).unwrap_or(0.0)
     }
 
     /// Creepage that gives a normalized creep force `fnorm` (inverse of Kalker's f by bisection).
@@ -199,10 +266,10 @@ impl ReducedModel {
 
 impl System for ReducedModel {
     fn n_pos(&self) -> usize {
-        self.cars.len()
+        self.cars.len() + self.n_ctrl
     }
     fn n(&self) -> usize {
-        2 * self.cars.len()
+        2 * (self.cars.len() + self.n_ctrl)
     }
     fn rate_index(&self) -> &[usize] {
         &self.rate
@@ -213,12 +280,22 @@ impl System for ReducedModel {
         self.evaluate(t, y, &mut sink, None);
     }
     fn elimination_order(&self) -> Vec<usize> {
-        (0..self.cars.len()).collect()
+        // Reference models first (each couples to its own locomotive only), then the chain.
+        let n = self.cars.len();
+        (n..n + self.n_ctrl).chain(0..n).collect()
     }
     fn atol(&self) -> Vec<f64> {
         let s = self.scenario.model.rtol / 1e-6;
-        let n = self.cars.len();
-        (0..2 * n).map(|i| if i < n { 1e-4 * s } else { 1e-5 * s }).collect()
+        let (n, c) = (self.cars.len(), self.n_ctrl);
+        let np = n + c;
+        (0..2 * np)
+            .map(|i| match i {
+                _ if i < n => 1e-4,
+                _ if i < np => 1e-5,
+                _ if i < np + n => 1e-5,
+                _ => 1e-4,
+            } * s)
+            .collect()
     }
     fn time_breakpoints(&self) -> Vec<f64> {
         self.breakpoints.clone()
@@ -232,8 +309,9 @@ impl System for ReducedModel {
 impl TrainModel for ReducedModel {
     fn initial_state(&self) -> Vec<f64> {
         let n = self.cars.len();
-        let mut y = vec![0.0; 2 * n];
-        y[n..].iter_mut().for_each(|v| *v = self.scenario.initial_speed_mps);
+        let np = n + self.n_ctrl;
+        let mut y = vec![0.0; 2 * np];
+        y[np..np + n].iter_mut().for_each(|v| *v = self.scenario.initial_speed_mps);
         y
     }
     fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
@@ -250,13 +328,14 @@ impl TrainModel for ReducedModel {
             coupler_force_n: vec![0.0; n.saturating_sub(1)],
             ..Observation::default()
         };
-        let mut scratch = vec![0.0; n];
+        let np = n + self.n_ctrl;
+        let mut scratch = vec![0.0; np];
         let mut sink = Sink { dudt: &mut scratch, jac: None };
         self.evaluate(t, y, &mut sink, Some(&mut o));
         o.front_position_m = y[0];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
-        o.kinetic_energy_j = (0..n).map(|i| 0.5 * self.m_eff[i] * y[n + i] * y[n + i]).sum();
+        o.kinetic_energy_j = (0..n).map(|i| 0.5 * self.m_eff[i] * y[np + i] * y[np + i]).sum();
         o
     }
     fn momentum_weights(&self) -> &[(usize, f64)] {
