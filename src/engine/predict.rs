@@ -2,7 +2,7 @@
 
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
-use super::model::{Observation, TrainModel};
+use super::model::{Observation, TrainModel, WorkTerms};
 use super::prediction::{
     ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace,
 };
@@ -84,7 +84,10 @@ struct Recorder {
     last_speed: f64,
     trace: Option<(f64, f64, Trace)>,
     first: Option<Observation>,
-    last: Option<Observation>,
+    /// Mean acceleration at the last step end (m/s²).
+    last_accel: f64,
+    /// Kinetic and elastic energy and the work terms at the last step end.
+    last_energy: Option<(f64, f64, Option<WorkTerms>)>,
     /// Per controller: ∫e² dt and unsaturated time after 10 s, saturated time.
     tracking: Vec<(f64, f64, f64)>,
 }
@@ -191,7 +194,8 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         last_speed: v0,
         trace: s.output.trace_interval_s.map(|dt| (dt, 0.0, Trace::default())),
         first: None,
-        last: None,
+        last_accel: 0.0,
+        last_energy: None,
         tracking: Vec::new(),
     };
     rec.record(&first, 0.0, 0.0);
@@ -204,22 +208,24 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     let steepest_fall = s.track.steepest_fall_permille();
     let mut ybuf = vec![0.0; n];
     let mut fbuf = vec![0.0; n];
+    let mut obs = Observation::default();
+    let mut sample = Observation::default();
 
     let mut observer = |v: &StepView| -> Flow {
-        let obs = if v.landed {
+        if v.landed {
             // The step ends where an input jumps (a μ step, say): close the step with the
             // left-side values, then open the next one with the right-side values at no cost
             // in time.
-            let left = model.observe(v.t1 - 1e-9 * (v.t1 - v.t0), v.y1, v.f1);
-            rec.record(&left, v.t1, v.t1 - v.t0);
-            let right = model.observe(v.t1, v.y1, v.f1);
-            rec.record(&right, v.t1, 0.0);
-            right
+            model.observe_into(v.t1 - 1e-9 * (v.t1 - v.t0), v.y1, v.f1, &mut obs);
+            rec.record(&obs, v.t1, v.t1 - v.t0);
+            model.observe_into(v.t1, v.y1, v.f1, &mut obs);
+            rec.record(&obs, v.t1, 0.0);
         } else {
-            let o = model.observe(v.t1, v.y1, v.f1);
-            rec.record(&o, v.t1, v.t1 - v.t0);
-            o
-        };
+            model.observe_into(v.t1, v.y1, v.f1, &mut obs);
+            rec.record(&obs, v.t1, v.t1 - v.t0);
+        }
+        rec.last_accel = obs.mean_accel_mps2;
+        rec.last_energy = Some((obs.kinetic_energy_j, obs.elastic_energy_j, obs.work_j));
         let speed_at = |t: f64| weights.iter().map(|&(i, w)| w * v.interp(i, t)).sum::<f64>();
         let stop_here = obs.mean_speed_mps <= v_stop;
         let t_cut = if stop_here {
@@ -242,8 +248,8 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 *next += *dt;
                 v.interp_all(*next, &mut ybuf);
                 model.rhs(*next, &ybuf, &mut fbuf);
-                let o = model.observe(*next, &ybuf, &fbuf);
-                push_sample(tr, *next, &o);
+                model.observe_into(*next, &ybuf, &fbuf, &mut sample);
+                push_sample(tr, *next, &sample);
             }
         }
         if stop_here {
@@ -259,7 +265,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
             rec.last_t = t_cut;
             rec.last_pos = x;
             rec.last_speed = vs;
-            rec.last = Some(obs);
             return Flow::Stop;
         }
         rec.last_t = v.t1;
@@ -269,7 +274,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         let capped = obs.front_position_m > s.model.max_distance_m;
         let gaining =
             obs.mean_accel_mps2 >= 0.0 && v.t1 > s.braking.application.delay_s + s.braking.application.ramp_s + 30.0;
-        rec.last = Some(obs);
         if runaway || (gaining && steepest_fall < 0.0 && capped) {
             rec.not_stopped = Some(NotStoppedReason::GradientBeyondBrakes);
             return Flow::Stop;
@@ -312,7 +316,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         }
     };
     if rec.stop.is_none() && rec.not_stopped.is_none() {
-        let falling = rec.last.as_ref().map(|o| o.mean_accel_mps2 >= 0.0).unwrap_or(false) && steepest_fall < 0.0;
+        let falling = rec.last_energy.is_some() && rec.last_accel >= 0.0 && steepest_fall < 0.0;
         rec.not_stopped =
             Some(if falling { NotStoppedReason::GradientBeyondBrakes } else { NotStoppedReason::TimeCap });
     }
@@ -329,10 +333,10 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         })
         .collect();
     let max_coupler = coupler_envelope.iter().map(|c| c.max_buff_kn.max(c.max_draft_kn)).fold(0.0, f64::max);
-    let energy_audit = match (&rec.first, &rec.last) {
-        (Some(a), Some(b)) => b.work_j.map(|w| {
-            let ke = a.kinetic_energy_j - b.kinetic_energy_j;
-            let pe = b.elastic_energy_j - a.elastic_energy_j;
+    let energy_audit = match (&rec.first, &rec.last_energy) {
+        (Some(a), Some((ke1, pe1, work))) => work.map(|w| {
+            let ke = a.kinetic_energy_j - ke1;
+            let pe = pe1 - a.elastic_energy_j;
             EnergyAudit {
                 kinetic_lost_j: ke,
                 elastic_gained_j: pe,

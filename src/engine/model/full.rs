@@ -729,11 +729,13 @@ impl TrainModel for FullModel {
         y
     }
 
-    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
-        let mut o = self.blank_observation();
+    fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
+        if o.normalized_creep.len() != self.cars.len() {
+            *o = self.blank_observation();
+        }
         let mut scratch = vec![0.0; self.n - self.n_pos];
         let mut sink = Sink { dudt: &mut scratch, jac: None };
-        self.evaluate(t, y, &mut sink, Some(&mut o));
+        self.evaluate(t, y, &mut sink, Some(o));
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
@@ -745,7 +747,6 @@ impl TrainModel for FullModel {
             o.work_j =
                 Some(WorkTerms { brakes_j: y[b], resistance_j: y[b + 1], creep_j: y[b + 2], dampers_j: y[b + 3] });
         }
-        o
     }
 
     fn momentum_weights(&self) -> &[(usize, f64)] {

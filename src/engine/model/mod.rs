@@ -91,8 +91,16 @@ impl WorkTerms {
 pub trait TrainModel: System {
     /// Initial state: every body at speed, wheels rolling, springs at their static preload.
     fn initial_state(&self) -> Vec<f64>;
+    /// Reads the observables of a state at time t into `o`, reusing its storage (the
+    /// predictor observes every step; allocating per step dominated long reduced runs).
+    fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation);
+
     /// Reads the observables of a state at time t.
-    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation;
+    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
+        let mut o = Observation::default();
+        self.observe_into(t, y, dydt, &mut o);
+        o
+    }
     /// Mass-weighted mean speed of a state (m/s) and the weights to form it from y, so the
     /// predictor can interpolate it within a step.
     fn momentum_weights(&self) -> &[(usize, f64)];

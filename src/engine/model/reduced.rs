@@ -245,21 +245,27 @@ impl ReducedModel {
         }
     }
 
-    /// Creepage that gives a normalized creep force `fnorm` (inverse of Kalker's f by bisection).
+    /// Creepage that gives a normalized creep force `fnorm` on a wheel: Kalker's f inverted by
+    /// Newton's method (f is increasing and concave on [0, 1]), then τ = kξ/(μN) solved for ξ.
     fn creepage_for(&self, fnorm: f64, wheel_load: f64, mu: f64) -> f64 {
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..50 {
-            let m = 0.5 * (lo + hi);
-            if normalized_creep(m).0 < fnorm {
-                lo = m;
-            } else {
-                hi = m;
+        if fnorm <= 0.0 {
+            return 0.0;
+        }
+        // From below: concavity makes Newton's iterates rise monotonically to the root.
+        let mut tau = (fnorm / (0.75 * std::f64::consts::PI)).min(1.0);
+        for _ in 0..30 {
+            let (f, df) = normalized_creep(tau);
+            if df <= 0.0 {
+                break;
+            }
+            let step = (fnorm - f) / df;
+            tau = (tau + step).min(1.0);
+            if step.abs() < 1e-12 {
+                break;
             }
         }
-        let tau = 0.5 * (lo + hi);
-        let (a, b) = self.ellipse.semi_axes_m(wheel_load);
-        let phi = crate::engine::contact::kalker::kalker_phi(a, b, self.ellipse.poisson_ratio);
-        let k = std::f64::consts::PI * a * b * self.ellipse.shear_modulus_pa / (3.0 * phi);
+        let c = wheel_load.max(1.0).cbrt();
+        let k = self.ellipse.creep_stiffness_per_load23 * c * c;
         tau * mu * wheel_load / k
     }
 }
@@ -314,29 +320,31 @@ impl TrainModel for ReducedModel {
         y[np..np + n].iter_mut().for_each(|v| *v = self.scenario.initial_speed_mps);
         y
     }
-    fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
+    fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
         let n = self.cars.len();
-        let axles: Vec<Vec<f64>> = self.cars.iter().map(|c| vec![0.0; c.axles()]).collect();
-        let mut o = Observation {
-            normalized_creep: axles.clone(),
-            creepage: axles.clone(),
-            axle_load_n: axles.clone(),
-            axle_speed_mps: axles.clone(),
-            mu: axles.clone(),
-            dynamic_torque_nm: axles.clone(),
-            air_torque_nm: axles,
-            coupler_force_n: vec![0.0; n.saturating_sub(1)],
-            ..Observation::default()
-        };
+        if o.normalized_creep.len() != n {
+            let axles: Vec<Vec<f64>> = self.cars.iter().map(|c| vec![0.0; c.axles()]).collect();
+            *o = Observation {
+                normalized_creep: axles.clone(),
+                creepage: axles.clone(),
+                axle_load_n: axles.clone(),
+                axle_speed_mps: axles.clone(),
+                mu: axles.clone(),
+                dynamic_torque_nm: axles.clone(),
+                air_torque_nm: axles,
+                coupler_force_n: vec![0.0; n.saturating_sub(1)],
+                ..Observation::default()
+            };
+        }
+        o.controllers.clear();
         let np = n + self.n_ctrl;
         let mut scratch = vec![0.0; np];
         let mut sink = Sink { dudt: &mut scratch, jac: None };
-        self.evaluate(t, y, &mut sink, Some(&mut o));
+        self.evaluate(t, y, &mut sink, Some(o));
         o.front_position_m = y[0];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
         o.kinetic_energy_j = (0..n).map(|i| 0.5 * self.m_eff[i] * y[np + i] * y[np + i]).sum();
-        o
     }
     fn momentum_weights(&self) -> &[(usize, f64)] {
         &self.momentum
