@@ -38,6 +38,10 @@ const fn xw(q: usize) -> usize {
     9 + q
 }
 
+/// Absolute tolerance on a wheelset's forward speed and rim speed r0·ω at rtol 1e-6 (m/s).
+/// Their difference is the creep slip, a few 0.01 m/s in service.
+const WHEEL_VELOCITY_ATOL: f64 = 3e-4;
+
 /// Number of energy-audit states when enabled: brakes, resistance, creep, dampers.
 const AUDIT: usize = 4;
 
@@ -665,25 +669,35 @@ impl System for FullModel {
         let np = self.n_pos;
         for c in &self.cars {
             for j in 0..c.np() {
+                // Absolute tolerances at rtol 1e-6, scaled with rtol. The carbody's x and ẋ
+                // carry the stopping distance; bogies and wheelsets ride on suspensions whose
+                // fast, well-damped motion matters to the distance only through its mean, and
+                // vertical and pitch states only through the axle loads (1e-6 m on a primary
+                // spring is 120 N of a 320 kN axle load).
                 let (pa, va) = match j {
-                    XC | 3 | 6 => (1e-4, 1e-5),
+                    XC => (1e-4, 1e-5),
+                    3 | 6 => (1e-4, 1e-4),
                     ZC | 4 | 7 => (1e-6, 1e-5),
                     TC | 5 | 8 => (1e-6, 1e-5),
-                    _ => (1e-4, 1e-4),
+                    _ => (1e-4, WHEEL_VELOCITY_ATOL),
                 };
                 a[c.p_off + j] = pa * s;
                 a[np + c.u_off + j] = va * s;
             }
             for q in 0..c.nws {
-                a[np + c.u_off + c.om(q)] = 1e-3 * s;
+                a[np + c.u_off + c.om(q)] = WHEEL_VELOCITY_ATOL / c.p.wheel_radius_m * s;
             }
         }
         for k in &self.ctrls {
             for j in 0..3 {
                 a[k.p_off + j] = 1e-5 * s;
             }
-            for j in 0..5 {
+            for j in 0..3 {
                 a[np + k.u_off + j] = 1e-4 * s;
+            }
+            // φ₁, φ₂ matter only through u = φ₁r − φ₂y_p: 1e-3 is 0.1 % of the command.
+            for j in 3..5 {
+                a[np + k.u_off + j] = 1e-3 * s;
             }
         }
         if let Some(o) = self.audit_off {
