@@ -77,6 +77,18 @@ pub trait System {
     /// Whether the rates depend on time explicitly anywhere in (t0, t1).
     fn depends_on_time(&self, t0: f64, t1: f64) -> bool;
 
+    /// The earliest time in (t, t + h] at which the state is predicted to cross a surface where
+    /// the rates jump (an axle reaching a μ step along the track), from the state and its
+    /// derivative. The integrator lands its step there.
+    fn next_state_event(&self, _t: f64, _y: &[f64], _dydt: &[f64], _h: f64) -> Option<f64> {
+        None
+    }
+
+    /// After landing on a predicted state event, moves the state onto the surface it was
+    /// predicted to reach (by far less than the tolerances), so the jump falls exactly between
+    /// this step and the next.
+    fn snap_to_event(&self, _y: &mut [f64]) {}
+
     /// Full derivative dy/dt.
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let np = self.n_pos();

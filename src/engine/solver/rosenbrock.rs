@@ -145,6 +145,14 @@ pub fn integrate(
                 h = 0.5 * (b - t);
             }
         }
+        let mut on_event = false;
+        if let Some(te) = sys.next_state_event(t, &y, &f0, h) {
+            if te > t && te < t + h {
+                h = te - t;
+                landing = true;
+                on_event = true;
+            }
+        }
         if h < 1e-12 * t.abs().max(1.0) {
             return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
         }
@@ -211,6 +219,9 @@ pub fn integrate(
             let flow = observer(&view);
             std::mem::swap(&mut y, &mut ynew);
             t = t_new;
+            if on_event {
+                sys.snap_to_event(&mut y);
+            }
             if landing {
                 // A fresh derivative on the right side of the breakpoint.
                 eval_full(t, &y, &mut f0, None);
