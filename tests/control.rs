@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use ptc_brake::engine::adhesion::{Adhesion, Interpolation, Table};
 use ptc_brake::engine::brakes::MotorKind;
-use ptc_brake::engine::control::{Arrangement, MracParams};
+use ptc_brake::engine::control::{Arrangement, MracParams, PidParams};
 use ptc_brake::engine::scenario::Control;
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
@@ -88,5 +88,28 @@ fn both_arrangements_compared_axle_by_axle() {
             // they sit at the adhesion limit: the reason per-axle control is the default.
             Arrangement::FirstAxle => assert!(p.adhesion_limit_time_s > 1.0),
         }
+    }
+}
+
+#[test]
+fn pid_baseline_on_the_chapter_5_cases() {
+    // The tuned PID (defaults) on the same output and target: reported beside the MRAC, held
+    // to the same no-slide rule.
+    for id in ["ch5.4.2-dc", "ch5.4.2-ac", "ch5.4.1-dc", "ch5.4.1-ac"] {
+        let mut s = scenario(&case(id)["request"]);
+        let mrac = run(&s);
+        s.braking.control = Control::Pid(PidParams::default());
+        let pid = run(&s);
+        println!(
+            "{id}: MRAC {:.1} m creepage {:.4} RMS {:.4} | PID {:.1} m creepage {:.4} RMS {:.4}",
+            mrac.stopping_distance_m.unwrap(),
+            mrac.max_creepage,
+            mrac.controller.as_ref().unwrap().tracking_rms,
+            pid.stopping_distance_m.unwrap(),
+            pid.max_creepage,
+            pid.controller.as_ref().unwrap().tracking_rms
+        );
+        assert_eq!(pid.controller.as_ref().unwrap().law, "pid");
+        assert!(!pid.wheel_lockup, "{id}: tuned PID must not slide");
     }
 }

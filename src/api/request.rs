@@ -5,7 +5,7 @@
 use crate::engine::adhesion::{Adhesion, Interpolation, Table};
 use crate::engine::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use crate::engine::contact::ContactGeometry;
-use crate::engine::control::{Arrangement, DesiredOutput, MracParams};
+use crate::engine::control::{Arrangement, DesiredOutput, MracParams, PidParams};
 use crate::engine::coupler::{CouplerLaw, CouplerParams};
 use crate::engine::resistance::ResistanceForm;
 use crate::engine::scenario::{Braking, Control, Fidelity, ModelOptions, OutputOptions, Scenario, SolverKind};
@@ -304,16 +304,46 @@ impl MracSpec {
     }
 }
 
-/// PID gains.
+/// PID gains (the baseline), on the same output and target as the MRAC.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PidSpec {
-    /// Proportional gain.
+    /// Proportional gain, 0–100. Default 2.
+    #[schema(minimum = 0, maximum = 100)]
     pub kp: Option<f64>,
-    /// Integral gain (1/s).
+    /// Integral gain (1/s), 0–10,000. Default 60.
+    #[schema(minimum = 0, maximum = 10000)]
     pub ki: Option<f64>,
-    /// Derivative gain (s).
+    /// Derivative gain (s), 0–10. Default 0.
+    #[schema(minimum = 0, maximum = 10)]
     pub kd: Option<f64>,
+    /// Derivative filter time constant (s), 0.001–1. Default 0.02.
+    #[schema(minimum = 0.001, maximum = 1)]
+    pub derivative_filter_s: Option<f64>,
+    /// `per_axle` (default) or `first_axle`.
+    pub arrangement: Option<ArrangementSpec>,
+}
+
+impl PidSpec {
+    fn into_params(self) -> Result<PidParams, RequestError> {
+        let d = PidParams::default();
+        Ok(PidParams {
+            kp: bounded("braking.control.pid.kp", self.kp.unwrap_or(d.kp), 0.0, 100.0)?,
+            ki: bounded("braking.control.pid.ki", self.ki.unwrap_or(d.ki), 0.0, 10_000.0)?,
+            kd: bounded("braking.control.pid.kd", self.kd.unwrap_or(d.kd), 0.0, 10.0)?,
+            derivative_filter_s: bounded(
+                "braking.control.pid.derivative_filter_s",
+                self.derivative_filter_s.unwrap_or(d.derivative_filter_s),
+                0.001,
+                1.0,
+            )?,
+            arrangement: match self.arrangement.unwrap_or(ArrangementSpec::PerAxle) {
+                ArrangementSpec::PerAxle => Arrangement::PerAxle,
+                ArrangementSpec::FirstAxle => Arrangement::FirstAxle,
+            },
+            ..d
+        })
+    }
 }
 
 /// Dynamic-brake control: exactly one of `mrac`, `notch`, `pid`. Default MRAC.
@@ -733,11 +763,10 @@ impl PredictRequest {
             Control::Notch { position: p }
         } else if let Some(m) = c.mrac {
             Control::Mrac(m.into_params()?)
+        } else if let Some(p) = c.pid {
+            Control::Pid(p.into_params()?)
         } else {
-            return Err(err(
-                "braking.control.pid",
-                "the PID baseline is not available in this engine version yet; use {\"notch\": 1|2|3}",
-            ));
+            return Err(err("braking.control", "give exactly one of mrac, notch, pid"));
         };
         let application = Application {
             delay_s: bounded("braking.application_delay_s", b.application_delay_s.unwrap_or(1.0), 0.0, 60.0)?,

@@ -351,10 +351,17 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     };
     let trace = rec.trace.take().map(|t| t.2);
     let controller = match &s.braking.control {
-        super::scenario::Control::Mrac(m) => {
+        super::scenario::Control::Notch { .. } => None,
+        c => {
+            let (kind, arrangement) = match c {
+                super::scenario::Control::Mrac(m) => ("mrac", m.arrangement),
+                super::scenario::Control::Pid(p) => ("pid", p.arrangement),
+                super::scenario::Control::Notch { .. } => unreachable!("matched above"),
+            };
             let rms = |t: &(f64, f64, f64)| if t.1 > 0.0 { (t.0 / t.1).sqrt() } else { 0.0 };
             Some(ControllerReport {
-                arrangement: match m.arrangement {
+                law: kind.to_string(),
+                arrangement: match arrangement {
                     super::control::Arrangement::PerAxle => "per_axle",
                     super::control::Arrangement::FirstAxle => "first_axle",
                 }
@@ -366,7 +373,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 saturated_time_s: rec.tracking.first().map(|t| t.2).unwrap_or(0.0),
             })
         }
-        _ => None,
     };
     Ok(Prediction {
         stopping_distance_m: rec.stop.map(|s| s.0),

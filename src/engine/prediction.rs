@@ -98,14 +98,16 @@ pub struct Trace {
 /// How the closed-loop controllers did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ControllerReport {
+    /// `mrac` or `pid`.
+    pub law: String,
     /// `per_axle` or `first_axle`.
     pub arrangement: String,
     /// `ideal`: the controller reads y_p = F_cr/(μN) of its axle directly.
     pub measurement: String,
     /// Controllers in the consist.
     pub controllers: usize,
-    /// RMS of y_p − y_m of the first controller after t = 10 s where its command is not
-    /// saturated (-).
+    /// RMS of y_p − y_m (PID: y_p − r) of the first controller after t = 10 s where its
+    /// command is not saturated (-).
     pub tracking_rms: f64,
     /// The largest such RMS over all controllers (-).
     pub worst_tracking_rms: f64,

@@ -4,7 +4,7 @@
 use super::adhesion::Adhesion;
 use super::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use super::contact::ContactGeometry;
-use super::control::MracParams;
+use super::control::{MracParams, PidParams};
 use super::coupler::CouplerParams;
 use super::resistance::ResistanceForm;
 use super::track::Track;
@@ -23,6 +23,8 @@ pub enum Control {
     },
     /// Model Reference Adaptive Control of the normalized creep force (chapter 5).
     Mrac(MracParams),
+    /// PID on the same output and target, the baseline.
+    Pid(PidParams),
 }
 
 impl Control {
@@ -30,7 +32,7 @@ impl Control {
     pub fn notch_fraction(&self) -> Option<f64> {
         match self {
             Control::Notch { position } => Some(super::brakes::NOTCH_FRACTIONS[(*position as usize).clamp(1, 3) - 1]),
-            Control::Mrac(_) => None,
+            Control::Mrac(_) | Control::Pid(_) => None,
         }
     }
 }

@@ -12,7 +12,7 @@ use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{creep_force, CreepForce, Ellipse};
 use crate::engine::control::mrac::{var, MracParams};
-use crate::engine::control::Arrangement;
+use crate::engine::control::{Arrangement, PidParams};
 use crate::engine::coupler::CouplerParams;
 use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Control;
@@ -64,7 +64,31 @@ struct Car {
     ctrl: Vec<Option<usize>>,
 }
 
-/// One MRAC controller and its states: positions [y_m, q₁, q₂], rates [ẏ_m, q̇₁, q̇₂, φ₁, φ₂].
+/// The closed-loop law every controller runs.
+#[derive(Clone, Debug)]
+enum Law {
+    Mrac(MracParams),
+    Pid(PidParams),
+}
+
+impl Law {
+    /// Position-like and rate states per controller.
+    fn sizes(&self) -> (usize, usize) {
+        match self {
+            Law::Mrac(_) => (3, 5),
+            Law::Pid(_) => (0, 2),
+        }
+    }
+    fn arrangement(&self) -> Arrangement {
+        match self {
+            Law::Mrac(m) => m.arrangement,
+            Law::Pid(p) => p.arrangement,
+        }
+    }
+}
+
+/// One controller and its states. MRAC: positions [y_m, q₁, q₂], rates [ẏ_m, q̇₁, q̇₂, φ₁, φ₂].
+/// PID: rates [∫e, filtered y_p].
 #[derive(Clone, Debug)]
 struct Ctrl {
     car: usize,
@@ -107,7 +131,7 @@ impl Car {
 pub struct FullModel {
     cars: Vec<Car>,
     ctrls: Vec<Ctrl>,
-    mrac: Option<MracParams>,
+    law: Option<Law>,
     n_pos: usize,
     n: usize,
     rate: Vec<usize>,
@@ -152,17 +176,18 @@ impl FullModel {
             cars.push(car);
         }
         let mut ctrls = Vec::new();
-        let mrac = match &s.braking.control {
-            Control::Mrac(m) => Some(m.clone()),
+        let law = match &s.braking.control {
+            Control::Mrac(m) => Some(Law::Mrac(m.clone())),
+            Control::Pid(p) => Some(Law::Pid(p.clone())),
             Control::Notch { .. } => None,
         };
-        if let Some(m) = &mrac {
+        if let Some(m) = &law {
             for (i, c) in cars.iter_mut().enumerate() {
                 if c.p.kind != VehicleKind::Locomotive {
                     continue;
                 }
                 for q in 0..c.nws {
-                    let k = match m.arrangement {
+                    let k = match m.arrangement() {
                         Arrangement::PerAxle => {
                             ctrls.push(Ctrl { car: i, q, p_off: 0, u_off: 0 });
                             ctrls.len() - 1
@@ -178,11 +203,12 @@ impl FullModel {
                 }
             }
         }
+        let (ctrl_np, ctrl_nu) = law.as_ref().map(Law::sizes).unwrap_or((0, 0));
         for k in ctrls.iter_mut() {
             k.p_off = p_off;
             k.u_off = u_off;
-            p_off += 3;
-            u_off += 5;
+            p_off += ctrl_np;
+            u_off += ctrl_nu;
         }
         let n_pos = p_off;
         let audit_off = s.model.energy_audit.then_some(u_off);
@@ -194,7 +220,7 @@ impl FullModel {
             }
         }
         for k in &ctrls {
-            for j in 0..3 {
+            for j in 0..ctrl_np {
                 rate[k.p_off + j] = k.u_off + j;
             }
         }
@@ -216,7 +242,7 @@ impl FullModel {
         Self {
             cars,
             ctrls,
-            mrac,
+            law,
             n_pos,
             n: n_pos + n_u,
             rate,
@@ -299,7 +325,61 @@ impl FullModel {
 
     /// Evaluates every controller: rates into the sink, commands returned for the axles.
     fn controllers(&self, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
-        let Some(m) = &self.mrac else { return Vec::new() };
+        match &self.law {
+            None => Vec::new(),
+            Some(Law::Mrac(m)) => self.mrac_controllers(m, t, y, sink),
+            Some(Law::Pid(p)) => self.pid_controllers(p, t, y, sink),
+        }
+    }
+
+    fn pid_controllers(&self, p: &PidParams, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
+        use crate::engine::control::pid::var;
+        let np = self.n_pos;
+        let app = self.scenario.braking.application.factor(t);
+        self.ctrls
+            .iter()
+            .map(|k| {
+                let c = &self.cars[k.car];
+                let ac = self.axle_contact(t, y, c, k.q);
+                let (uc, duc) = p.desired.at(ac.v);
+                let mut z = [0.0; var::N];
+                z[var::I] = y[np + k.u_off];
+                z[var::Q] = y[np + k.u_off + 1];
+                z[var::R] = app * uc;
+                z[var::YP] = ac.cf.normalized;
+                let r = p.rates(&z);
+                let expand = |d: &[f64; var::N]| -> [(usize, f64); 10] {
+                    let mut out = [(0usize, 0.0); 10];
+                    out[0] = (np + k.u_off, d[var::I]);
+                    out[1] = (np + k.u_off + 1, d[var::Q]);
+                    out[2] = (ac.cols[0], d[var::R] * app * duc + d[var::YP] * ac.d_norm[0]);
+                    for i in 1..7 {
+                        out[2 + i] = (ac.cols[i], d[var::YP] * ac.d_norm[i]);
+                    }
+                    out[9] = (ac.cols[0], 0.0);
+                    out
+                };
+                for i in 0..2 {
+                    sink.apply(&[(k.u_off + i, 1.0)], r.rates[i], &expand(&r.partials[i]));
+                }
+                CtrlOut {
+                    u_sat: r.u_sat,
+                    d_usat: expand(&r.d_usat),
+                    obs: ControllerObservation {
+                        plant_output: z[var::YP],
+                        reference_output: z[var::R],
+                        reference_input: z[var::R],
+                        command: r.u_sat,
+                        saturated: r.u <= 0.0 || r.u >= 1.0,
+                        phi1: 0.0,
+                        phi2: 0.0,
+                    },
+                }
+            })
+            .collect()
+    }
+
+    fn mrac_controllers(&self, m: &MracParams, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
         let np = self.n_pos;
         let app = self.scenario.braking.application.factor(t);
         self.ctrls
@@ -674,8 +754,9 @@ impl System for FullModel {
                 order.push(c.u_off + xw(q));
                 order.push(c.u_off + c.om(q));
             }
+            let nu = self.law.as_ref().map(|l| l.sizes().1).unwrap_or(0);
             for k in self.ctrls.iter().filter(|k| k.car == i) {
-                order.extend(k.u_off..k.u_off + 5);
+                order.extend(k.u_off..k.u_off + nu);
             }
             for b in 0..2 {
                 order.extend([c.u_off + xb(b), c.u_off + zb(b), c.u_off + tb(b)]);
@@ -715,15 +796,25 @@ impl System for FullModel {
             }
         }
         for k in &self.ctrls {
-            for j in 0..3 {
-                a[k.p_off + j] = 1e-5 * s;
-            }
-            for j in 0..3 {
-                a[np + k.u_off + j] = 1e-4 * s;
-            }
-            // φ₁, φ₂ matter only through u = φ₁r − φ₂y_p: 1e-3 is 0.1 % of the command.
-            for j in 3..5 {
-                a[np + k.u_off + j] = 1e-3 * s;
+            match &self.law {
+                Some(Law::Mrac(_)) => {
+                    for j in 0..3 {
+                        a[k.p_off + j] = 1e-5 * s;
+                    }
+                    for j in 0..3 {
+                        a[np + k.u_off + j] = 1e-4 * s;
+                    }
+                    // φ₁, φ₂ matter only through u = φ₁r − φ₂y_p: 1e-3 is 0.1 % of the command.
+                    for j in 3..5 {
+                        a[np + k.u_off + j] = 1e-3 * s;
+                    }
+                }
+                Some(Law::Pid(_)) => {
+                    // ∫e (s) and the filtered y_p (-).
+                    a[np + k.u_off] = 1e-5 * s;
+                    a[np + k.u_off + 1] = 1e-4 * s;
+                }
+                None => {}
             }
         }
         if let Some(o) = self.audit_off {
@@ -800,7 +891,7 @@ impl TrainModel for FullModel {
                 y[base + c.om(q)] = v0 / c.p.wheel_radius_m;
             }
         }
-        if let Some(m) = &self.mrac {
+        if let Some(Law::Mrac(m)) = &self.law {
             for k in &self.ctrls {
                 y[np + k.u_off + 3] = m.initial_phi1;
                 y[np + k.u_off + 4] = m.initial_phi2;

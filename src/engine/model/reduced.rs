@@ -50,8 +50,12 @@ impl ReducedModel {
     /// Builds the model.
     pub fn new(s: &Scenario) -> Self {
         let n = s.vehicles.len();
+        // A PID is reduced like the MRAC, to ideal tracking of its target: a reference model
+        // with the same u_c(v) (its target is r itself, so the model's lag is the only
+        // difference, well inside the 2 % the reduction is held to).
         let mrac = match &s.braking.control {
             Control::Mrac(m) => Some(m.clone()),
+            Control::Pid(p) => Some(MracParams { desired: p.desired, ..MracParams::default() }),
             Control::Notch { .. } => None,
         };
         let mut n_ctrl = 0;
