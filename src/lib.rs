@@ -2,9 +2,11 @@
 //!
 //! * [`engine`]: the physics, control and numerics (plain Rust: no async, no I/O).
 //! * [`api`]: the request contract and its parsing into validated [`engine::Scenario`]s.
+//! * [`service`]: the HTTP service over both.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod api;
 pub mod engine;
+pub mod service;
 pub mod study;

@@ -4,6 +4,8 @@
 use clap::{Parser, Subcommand};
 use ptc_brake::api::PredictRequest;
 use ptc_brake::engine::{predict, Budget};
+use ptc_brake::service::routes::openapi::openapi_pretty_json;
+use ptc_brake::service::{startup, telemetry, Application, Settings};
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,6 +24,17 @@ enum Command {
         /// Request file, or `-` for standard input.
         file: String,
     },
+    /// Run the HTTP service.
+    Serve {
+        /// Configuration file (TOML) overriding the embedded defaults.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Listen address, overriding `server.bind` (default 127.0.0.1:8080).
+        #[arg(long)]
+        bind: Option<String>,
+    },
+    /// Print the OpenAPI document of the service.
+    Openapi,
     /// Run the dissertation's studies.
     Study {
         #[command(subcommand)]
@@ -92,10 +105,53 @@ fn run_predict(file: &str) -> ExitCode {
     }
 }
 
+fn run_serve(config: Option<PathBuf>, bind: Option<String>) -> ExitCode {
+    let mut settings = match Settings::load(config.as_deref()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(b) = bind {
+        settings.server.bind = b;
+    }
+    telemetry::init_tracing(&settings.telemetry);
+    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: starting the runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = runtime.block_on(async move {
+        let app = Application::build(settings).await?;
+        let handle = app.shutdown_handle();
+        tokio::spawn(async move {
+            startup::shutdown_signal().await;
+            handle.shutdown();
+        });
+        app.run_until_stopped().await
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!(error = %e, "service failed");
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Predict { file } => run_predict(&file),
+        Command::Serve { config, bind } => run_serve(config, bind),
+        Command::Openapi => {
+            print!("{}", openapi_pretty_json());
+            ExitCode::SUCCESS
+        }
         Command::Study { which: Study::Seed { out, cases } } => {
             match ptc_brake::study::seed::run(cases.as_deref(), &out) {
                 Ok(()) => ExitCode::SUCCESS,

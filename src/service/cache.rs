@@ -1,0 +1,243 @@
+//! The prediction cache: keyed by the canonical form of the *validated* scenario (defaults
+//! filled in, units converted, field order fixed by the type) and [`MODEL_VERSION`], so two
+//! spellings of one question share an entry. Concurrent identical requests share one
+//! simulation (`try_get_with`); failures are never cached. Optional conservative quantization
+//! rewrites the request before validation: speed up, μ down.
+
+use super::configuration::{CacheSettings, QuantizeSettings};
+use super::error::ServiceError;
+use super::telemetry::names;
+use crate::api::request::{AdhesionSpec, MAX_SPEED_KMH};
+use crate::api::PredictRequest;
+use crate::engine::vehicle::VehicleParams;
+use crate::engine::{Prediction, Scenario, MODEL_VERSION};
+use moka::notification::RemovalCause;
+use serde::{Deserialize, Serialize};
+use std::future::Future;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use utoipa::ToSchema;
+
+/// Whether an answer came from the cache.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CacheStatus {
+    /// Served from a cached or in-flight simulation.
+    Hit,
+    /// This request ran the simulation.
+    Miss,
+}
+
+impl CacheStatus {
+    /// `"hit"` or `"miss"`, as reported in the Prediction.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CacheStatus::Hit => "hit",
+            CacheStatus::Miss => "miss",
+        }
+    }
+}
+
+/// The canonical cache key of a validated scenario: model version, the consist as runs of
+/// identical vehicles, and every other field of the scenario in its `Debug` form (which
+/// prints each `f64` exactly, shortest round-trip).
+pub fn canonical_key(s: &Scenario) -> String {
+    let mut runs: Vec<(usize, &VehicleParams)> = Vec::new();
+    for v in &s.vehicles {
+        match runs.last_mut() {
+            Some((n, p)) if *p == v => *n += 1,
+            _ => runs.push((1, v)),
+        }
+    }
+    let rest = Scenario { vehicles: Vec::new(), ..s.clone() };
+    format!("{MODEL_VERSION}|{runs:?}|{rest:?}")
+}
+
+/// Inputs actually simulated when quantization is on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct SimulatedInputs {
+    /// Speed simulated (km/h): the requested speed rounded up to the configured step.
+    pub initial_speed_kmh: f64,
+    /// Adhesion simulated: constant and tabulated μ rounded down to the configured step.
+    pub adhesion: AdhesionSpec,
+}
+
+fn clean(x: f64) -> f64 {
+    (x * 1e9).round() / 1e9
+}
+
+/// `x` rounded up to a multiple of `step` (never below `x`).
+fn round_up(x: f64, step: f64) -> f64 {
+    let n = x / step;
+    let n = if (n - n.round()).abs() < 1e-9 { n.round() } else { n.ceil() };
+    clean(n * step).max(x)
+}
+
+/// `x` rounded down to a multiple of `step` (never above `x`); `None` if that is zero.
+fn round_down(x: f64, step: f64) -> Option<f64> {
+    let n = x / step;
+    let n = if (n - n.round()).abs() < 1e-9 { n.round() } else { n.floor() };
+    let q = clean(n * step).min(x);
+    (q > 0.0).then_some(q)
+}
+
+/// Rewrites the request conservatively: speed rounded up (capped at the speed bound), μ
+/// rounded down (left alone where that would reach zero). Out-of-range values are left for
+/// validation to reject. Returns what will be simulated.
+pub fn quantize(req: &mut PredictRequest, q: &QuantizeSettings) -> SimulatedInputs {
+    let v = req.initial_speed_kmh;
+    if v.is_finite() && v > 0.0 && v <= MAX_SPEED_KMH {
+        req.initial_speed_kmh = round_up(v, q.speed_step_kmh).min(MAX_SPEED_KMH);
+    }
+    let down =
+        |mu: f64| if mu.is_finite() && mu > 0.0 && mu <= 1.0 { round_down(mu, q.mu_step).unwrap_or(mu) } else { mu };
+    let a = &mut req.adhesion;
+    if let Some(mu) = a.constant.as_mut() {
+        *mu = down(*mu);
+    }
+    for rows in [a.by_time_s.as_mut(), a.by_distance_m.as_mut(), a.by_speed_kmh.as_mut()].into_iter().flatten() {
+        for r in rows.iter_mut() {
+            r[1] = down(r[1]);
+        }
+    }
+    SimulatedInputs { initial_speed_kmh: req.initial_speed_kmh, adhesion: req.adhesion.clone() }
+}
+
+/// The cache, or a pass-through when disabled.
+#[derive(Clone)]
+pub struct PredictionCache {
+    inner: Option<moka::future::Cache<String, Arc<Prediction>>>,
+}
+
+impl PredictionCache {
+    /// Builds the cache from its settings.
+    pub fn new(s: &CacheSettings) -> Self {
+        if !s.enabled {
+            return Self { inner: None };
+        }
+        let cache = moka::future::Cache::builder()
+            .max_capacity(s.max_entries)
+            .time_to_live(Duration::from_secs(s.ttl_s))
+            .eviction_listener(|_key, _value, cause| {
+                let cause = match cause {
+                    RemovalCause::Expired => "expired",
+                    RemovalCause::Size => "size",
+                    RemovalCause::Explicit | RemovalCause::Replaced => return,
+                };
+                metrics::counter!(names::CACHE_EVICTIONS, "cause" => cause).increment(1);
+            })
+            .build();
+        Self { inner: Some(cache) }
+    }
+
+    /// Whether caching is on.
+    pub fn enabled(&self) -> bool {
+        self.inner.is_some()
+    }
+
+    /// Entries now cached (after running moka's pending maintenance, so evictions are counted).
+    pub async fn entries(&self) -> u64 {
+        match &self.inner {
+            Some(c) => {
+                c.run_pending_tasks().await;
+                c.entry_count()
+            }
+            None => 0,
+        }
+    }
+
+    /// The cached prediction for `key`, or the result of `compute`, run once however many
+    /// callers ask for the same key at the same time. Errors are returned, not cached.
+    pub async fn get_or_compute<F, Fut>(
+        &self,
+        key: String,
+        compute: F,
+    ) -> Result<(Arc<Prediction>, Option<CacheStatus>), ServiceError>
+    where
+        F: FnOnce() -> Fut,
+        Fut: Future<Output = Result<Prediction, ServiceError>>,
+    {
+        let Some(cache) = &self.inner else {
+            return compute().await.map(|p| (Arc::new(p), None));
+        };
+        let ran = AtomicBool::new(false);
+        let result = cache
+            .try_get_with(key, async {
+                ran.store(true, Ordering::SeqCst);
+                compute().await.map(Arc::new)
+            })
+            .await;
+        let status = if ran.load(Ordering::SeqCst) { CacheStatus::Miss } else { CacheStatus::Hit };
+        match status {
+            CacheStatus::Hit => metrics::counter!(names::CACHE_HITS).increment(1),
+            CacheStatus::Miss => metrics::counter!(names::CACHE_MISSES).increment(1),
+        }
+        result.map(|p| (p, Some(status))).map_err(|e| (*e).clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request(v: serde_json::Value) -> PredictRequest {
+        serde_json::from_value(v).unwrap()
+    }
+
+    fn base() -> serde_json::Value {
+        serde_json::json!({
+            "consist": [{"preset": "locomotive_sd90mac"}, {"preset": "wagon_loaded", "count": 2}],
+            "initial_speed_kmh": 54.0,
+            "adhesion": {"constant": 0.4},
+            "braking": {"motor": "dc", "control": {"notch": 2}}
+        })
+    }
+
+    #[test]
+    fn respelled_requests_share_a_key_and_different_ones_do_not() {
+        let a = request(base()).into_scenario().unwrap();
+        let b = request(serde_json::json!({
+            "braking": {"control": {"notch": 2}, "motor": "dc", "application_delay_s": 1.0},
+            "adhesion": {"constant": 0.4},
+            "initial_speed_kmh": 54,
+            "consist": [{"preset": "locomotive_sd90mac", "count": 1}, {"preset": "wagon_loaded"},
+                        {"preset": "wagon_loaded"}],
+            "model": {"fidelity": "full", "solver": "implicit"}
+        }))
+        .into_scenario()
+        .unwrap();
+        assert_eq!(canonical_key(&a), canonical_key(&b));
+        let mut v = base();
+        v["initial_speed_kmh"] = serde_json::json!(54.000001);
+        let c = request(v).into_scenario().unwrap();
+        assert_ne!(canonical_key(&a), canonical_key(&c));
+        assert!(canonical_key(&a).starts_with(MODEL_VERSION));
+    }
+
+    #[test]
+    fn quantization_is_conservative() {
+        let q = QuantizeSettings { enabled: true, speed_step_kmh: 5.0, mu_step: 0.05 };
+        let mut v = base();
+        v["initial_speed_kmh"] = serde_json::json!(51.2);
+        v["adhesion"] = serde_json::json!({"constant": 0.33});
+        let mut r = request(v);
+        let s = quantize(&mut r, &q);
+        assert_eq!(s.initial_speed_kmh, 55.0);
+        assert_eq!(s.adhesion.constant, Some(0.3));
+        // On-grid values stay put, despite binary fractions.
+        let q = QuantizeSettings { enabled: true, speed_step_kmh: 1.0, mu_step: 0.01 };
+        let mut r = request(base());
+        r.adhesion.constant = Some(0.3);
+        let s = quantize(&mut r, &q);
+        assert_eq!((s.initial_speed_kmh, s.adhesion.constant), (54.0, Some(0.3)));
+        // Never to zero, never above the bound, invalid input left for validation.
+        let q = QuantizeSettings { enabled: true, speed_step_kmh: 7.0, mu_step: 0.1 };
+        let mut r = request(base());
+        r.initial_speed_kmh = 249.0;
+        r.adhesion.constant = Some(0.05);
+        let s = quantize(&mut r, &q);
+        assert_eq!((s.initial_speed_kmh, s.adhesion.constant), (250.0, Some(0.05)));
+        r.initial_speed_kmh = 300.0;
+        assert_eq!(quantize(&mut r, &q).initial_speed_kmh, 300.0);
+    }
+}

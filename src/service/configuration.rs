@@ -1,0 +1,264 @@
+//! Service settings: the embedded `config/default.toml`, then an optional file, then
+//! `PTC_BRAKE__SECTION__KEY` environment variables, then command-line overrides.
+
+use crate::api::request::Limits;
+use serde::Deserialize;
+use std::path::Path;
+use std::time::Duration;
+
+/// The documented defaults, compiled in so `ptc-brake serve` needs no file.
+pub const DEFAULT_TOML: &str = include_str!("../../config/default.toml");
+
+/// Environment variable prefix; sections and keys are separated by `__`.
+pub const ENV_PREFIX: &str = "PTC_BRAKE";
+
+/// Why the settings could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A source could not be read or parsed, or a key is unknown or mistyped.
+    #[error("configuration: {0}")]
+    Load(#[from] config::ConfigError),
+    /// A value is out of range.
+    #[error("configuration: {key}: {message}")]
+    Invalid {
+        /// Dotted key.
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// All settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// Listener and lifecycle.
+    pub server: ServerSettings,
+    /// Request limits.
+    pub limits: LimitSettings,
+    /// Simulation worker pool and admission.
+    pub pool: PoolSettings,
+    /// Prediction cache.
+    pub cache: CacheSettings,
+    /// Train spacing.
+    pub spacing: SpacingSettings,
+    /// Logging.
+    pub telemetry: TelemetrySettings,
+}
+
+/// `[server]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServerSettings {
+    /// Listen address, e.g. `127.0.0.1:8080`.
+    pub bind: String,
+    /// Whole-request wall-time limit (s).
+    pub request_timeout_s: f64,
+    /// Bound on draining in-flight requests at shutdown (s).
+    pub shutdown_grace_s: f64,
+}
+
+/// `[limits]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSettings {
+    /// Largest request body (bytes).
+    pub max_body_bytes: usize,
+    /// Most vehicles per consist.
+    pub max_vehicles: usize,
+    /// Most trace samples.
+    pub max_trace_points: usize,
+    /// Most rows in a table.
+    pub max_table_rows: usize,
+    /// Most items in a batch.
+    pub max_batch_items: usize,
+}
+
+/// `[pool]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoolSettings {
+    /// Worker threads; 0 = one per core.
+    pub threads: usize,
+    /// Admitted simulations waiting beyond the running ones.
+    pub queue: usize,
+    /// Wall-time budget per simulation (ms).
+    pub simulation_budget_ms: u64,
+    /// `Retry-After` seconds on 503.
+    pub retry_after_s: u64,
+}
+
+/// `[cache]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CacheSettings {
+    /// Cache on or off.
+    pub enabled: bool,
+    /// Most entries.
+    pub max_entries: u64,
+    /// Time to live (s).
+    pub ttl_s: u64,
+    /// Conservative quantization.
+    pub quantize: QuantizeSettings,
+}
+
+/// `[cache.quantize]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuantizeSettings {
+    /// Quantization on or off.
+    pub enabled: bool,
+    /// Speed step (km/h); speeds are rounded up.
+    pub speed_step_kmh: f64,
+    /// μ step; μ is rounded down.
+    pub mu_step: f64,
+}
+
+/// `[spacing]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpacingSettings {
+    /// Share of the required spacing below which the margin is a caution.
+    pub caution_share: f64,
+}
+
+/// Log output format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Human,
+    /// One JSON object per line.
+    Json,
+}
+
+/// `[telemetry]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetrySettings {
+    /// Log format.
+    pub format: LogFormat,
+    /// tracing filter directives.
+    pub filter: String,
+}
+
+impl Settings {
+    /// Defaults, then `file` (if any), then the environment.
+    pub fn load(file: Option<&Path>) -> Result<Self, ConfigError> {
+        Self::load_with_env(file, true)
+    }
+
+    /// The embedded defaults only (no file, no environment): what tests start from.
+    pub fn defaults() -> Result<Self, ConfigError> {
+        Self::load_with_env(None, false)
+    }
+
+    fn load_with_env(file: Option<&Path>, env: bool) -> Result<Self, ConfigError> {
+        let mut b =
+            config::Config::builder().add_source(config::File::from_str(DEFAULT_TOML, config::FileFormat::Toml));
+        if let Some(f) = file {
+            b = b.add_source(config::File::from(f).format(config::FileFormat::Toml).required(true));
+        }
+        if env {
+            b = b.add_source(
+                config::Environment::with_prefix(ENV_PREFIX).prefix_separator("__").separator("__").try_parsing(true),
+            );
+        }
+        let s: Settings = b.build()?.try_deserialize()?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks ranges the types cannot express.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |key, message: &str| Err(ConfigError::Invalid { key, message: message.to_string() });
+        if !(self.server.request_timeout_s.is_finite() && self.server.request_timeout_s > 0.0) {
+            return invalid("server.request_timeout_s", "must be a positive number of seconds");
+        }
+        if !(self.server.shutdown_grace_s.is_finite() && self.server.shutdown_grace_s >= 0.0) {
+            return invalid("server.shutdown_grace_s", "must be a non-negative number of seconds");
+        }
+        if self.limits.max_batch_items == 0 {
+            return invalid("limits.max_batch_items", "must be at least 1");
+        }
+        if self.limits.max_vehicles == 0 {
+            return invalid("limits.max_vehicles", "must be at least 1");
+        }
+        if self.pool.simulation_budget_ms == 0 {
+            return invalid("pool.simulation_budget_ms", "must be at least 1");
+        }
+        let q = &self.cache.quantize;
+        if !(q.speed_step_kmh.is_finite() && q.speed_step_kmh > 0.0) {
+            return invalid("cache.quantize.speed_step_kmh", "must be positive");
+        }
+        if !(q.mu_step.is_finite() && q.mu_step > 0.0 && q.mu_step < 1.0) {
+            return invalid("cache.quantize.mu_step", "must be in (0, 1)");
+        }
+        if !(self.spacing.caution_share.is_finite() && self.spacing.caution_share >= 0.0) {
+            return invalid("spacing.caution_share", "must be a non-negative number");
+        }
+        Ok(())
+    }
+
+    /// The request limits handed to [`crate::api::PredictRequest::into_scenario_with`].
+    pub fn request_limits(&self) -> Limits {
+        Limits {
+            max_vehicles: self.limits.max_vehicles,
+            max_trace_points: self.limits.max_trace_points,
+            max_table_rows: self.limits.max_table_rows,
+        }
+    }
+
+    /// Worker threads after resolving 0 to the number of cores.
+    pub fn worker_threads(&self) -> usize {
+        if self.pool.threads == 0 {
+            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        } else {
+            self.pool.threads
+        }
+    }
+
+    /// Whole-request timeout.
+    pub fn request_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.server.request_timeout_s)
+    }
+
+    /// Shutdown grace period.
+    pub fn shutdown_grace(&self) -> Duration {
+        Duration::from_secs_f64(self.server.shutdown_grace_s)
+    }
+
+    /// Per-simulation budget.
+    pub fn simulation_budget(&self) -> Duration {
+        Duration::from_millis(self.pool.simulation_budget_ms)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_defaults_load() {
+        let s = Settings::defaults().unwrap();
+        assert_eq!(s.server.bind, "127.0.0.1:8080");
+        assert_eq!(s.limits.max_vehicles, 400);
+        assert!(s.worker_threads() >= 1);
+        assert!((s.spacing.caution_share - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_file_overrides_and_unknown_keys_fail() {
+        let dir = std::env::temp_dir().join(format!("ptc-brake-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("good.toml");
+        std::fs::write(&good, "[pool]\nthreads = 3\nqueue = 0\n").unwrap();
+        let s = Settings::load_with_env(Some(&good), false).unwrap();
+        assert_eq!((s.pool.threads, s.pool.queue), (3, 0));
+        assert_eq!(s.pool.retry_after_s, 1, "untouched keys keep their defaults");
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, "[pool]\nthreds = 3\n").unwrap();
+        let e = Settings::load_with_env(Some(&bad), false).unwrap_err().to_string();
+        assert!(e.contains("threds"), "{e}");
+    }
+}

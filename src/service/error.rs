@@ -1,0 +1,260 @@
+//! One error type for the whole service. Each variant names its HTTP status; the mapping to
+//! an RFC 9457 `application/problem+json` body happens once, in [`ServiceError::problem`] and
+//! the [`render_problems`] middleware, which adds the request id and the instance path.
+
+use crate::api::RequestError;
+use crate::engine::EngineError;
+use axum::extract::Request;
+use axum::http::header::{CONTENT_TYPE, RETRY_AFTER};
+use axum::http::{HeaderValue, StatusCode};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// Media type of problem bodies.
+pub const PROBLEM_JSON: &str = "application/problem+json";
+
+/// An RFC 9457 problem details object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Problem {
+    /// URI reference identifying the problem type.
+    #[serde(rename = "type")]
+    pub problem_type: String,
+    /// Short summary of the problem type.
+    pub title: String,
+    /// HTTP status code.
+    pub status: u16,
+    /// What went wrong with this request; for invalid requests it names the field and bound.
+    pub detail: String,
+    /// The request path.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub instance: Option<String>,
+    /// The request id (also in the `x-request-id` response header).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub request_id: Option<String>,
+    /// Dotted path of the offending request field, for 422.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub field: Option<String>,
+}
+
+/// Everything a request can fail with.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ServiceError {
+    /// 400: the body or query is not well-formed (bad JSON, wrong type, unknown field).
+    #[error("{0}")]
+    BadRequest(String),
+    /// 422: well-formed, but no physical sense (a bound broken).
+    #[error("{0}")]
+    Invalid(RequestError),
+    /// 413: the body exceeds the configured limit.
+    #[error("request body larger than {limit_bytes} bytes")]
+    PayloadTooLarge {
+        /// The limit (bytes).
+        limit_bytes: usize,
+    },
+    /// 404: no such resource.
+    #[error("no such resource")]
+    NotFound,
+    /// 405: the resource exists but not with this method.
+    #[error("method not allowed on this resource")]
+    MethodNotAllowed,
+    /// 503: every simulation slot and queue place is taken.
+    #[error("all {capacity} simulation slots and queue places are taken; retry in {retry_after_s} s")]
+    Overloaded {
+        /// Slots plus queue places.
+        capacity: usize,
+        /// Seconds for `Retry-After`.
+        retry_after_s: u64,
+    },
+    /// 503 from `/readyz`: draining or saturated.
+    #[error("not ready: {0}")]
+    NotReady(String),
+    /// 504: the simulation ran out of its wall-time budget.
+    #[error("{0}")]
+    SimulationBudget(String),
+    /// 504: the whole request ran out of time.
+    #[error("the request took longer than the configured limit")]
+    RequestTimeout,
+    /// 500: a defect; the details are logged, not sent.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl ServiceError {
+    /// The HTTP status of this error.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ServiceError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            ServiceError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ServiceError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            ServiceError::NotFound => StatusCode::NOT_FOUND,
+            ServiceError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ServiceError::Overloaded { .. } | ServiceError::NotReady(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ServiceError::SimulationBudget(_) | ServiceError::RequestTimeout => StatusCode::GATEWAY_TIMEOUT,
+            ServiceError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    fn slug_and_title(&self) -> (&'static str, &'static str) {
+        match self {
+            ServiceError::BadRequest(_) => ("malformed-request", "Malformed request"),
+            ServiceError::Invalid(_) => ("invalid-request", "Request makes no physical sense"),
+            ServiceError::PayloadTooLarge { .. } => ("payload-too-large", "Request body too large"),
+            ServiceError::NotFound => ("not-found", "Not found"),
+            ServiceError::MethodNotAllowed => ("method-not-allowed", "Method not allowed"),
+            ServiceError::Overloaded { .. } => ("overloaded", "Simulation pool full"),
+            ServiceError::NotReady(_) => ("not-ready", "Not ready"),
+            ServiceError::SimulationBudget(_) => ("simulation-budget", "Simulation exceeded its wall-time budget"),
+            ServiceError::RequestTimeout => ("request-timeout", "Request timed out"),
+            ServiceError::Internal(_) => ("internal", "Internal error"),
+        }
+    }
+
+    /// The problem body, without instance and request id (added by [`render_problems`]).
+    pub fn problem(&self) -> Problem {
+        let (slug, title) = self.slug_and_title();
+        let detail = match self {
+            // Internal details go to the log only.
+            ServiceError::Internal(_) => "an internal error occurred; it has been logged".to_string(),
+            other => other.to_string(),
+        };
+        Problem {
+            problem_type: format!("/problems/{slug}"),
+            title: title.to_string(),
+            status: self.status().as_u16(),
+            detail,
+            instance: None,
+            request_id: None,
+            field: match self {
+                ServiceError::Invalid(e) => Some(e.field.clone()),
+                _ => None,
+            },
+        }
+    }
+}
+
+impl From<RequestError> for ServiceError {
+    fn from(e: RequestError) -> Self {
+        ServiceError::Invalid(e)
+    }
+}
+
+impl From<EngineError> for ServiceError {
+    fn from(e: EngineError) -> Self {
+        match e {
+            EngineError::Budget { .. } => ServiceError::SimulationBudget(e.to_string()),
+            EngineError::Solver(s) => ServiceError::Internal(format!("solver: {s}")),
+        }
+    }
+}
+
+/// A problem waiting for [`render_problems`] to add request id and instance.
+#[derive(Clone, Debug)]
+pub struct PendingProblem(pub Problem);
+
+impl IntoResponse for ServiceError {
+    fn into_response(self) -> Response {
+        match &self {
+            ServiceError::Internal(d) => tracing::error!(detail = %d, "internal error"),
+            ServiceError::SimulationBudget(d) => tracing::warn!(detail = %d, "simulation budget exceeded"),
+            ServiceError::Overloaded { .. } => tracing::warn!("shedding: simulation pool full"),
+            other => tracing::debug!(error = %other, "request rejected"),
+        }
+        let mut res = self.status().into_response();
+        if let ServiceError::Overloaded { retry_after_s, .. } = &self {
+            res.headers_mut().insert(RETRY_AFTER, HeaderValue::from(*retry_after_s));
+        }
+        res.extensions_mut().insert(PendingProblem(self.problem()));
+        res
+    }
+}
+
+/// Serializes a problem as an `application/problem+json` response with the given status.
+pub fn problem_response(status: StatusCode, problem: &Problem) -> Response {
+    let body = serde_json::to_vec(problem).unwrap_or_else(|_| b"{}".to_vec());
+    let mut res = (status, body).into_response();
+    res.headers_mut().insert(CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+    res
+}
+
+/// Middleware: renders [`PendingProblem`]s with the request id and path, and turns any other
+/// error response without a problem body (from a timeout, panic or framework layer) into one.
+pub async fn render_problems(req: Request, next: Next) -> Response {
+    let request_id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).map(str::to_string);
+    let instance = req.uri().path().to_string();
+    let res = next.run(req).await;
+    let status = res.status();
+    let pending = res.extensions().get::<PendingProblem>().cloned();
+    let problem = match pending {
+        Some(PendingProblem(p)) => p,
+        None if status.is_client_error() || status.is_server_error() => {
+            let is_problem = res
+                .headers()
+                .get(CONTENT_TYPE)
+                .and_then(|v| v.to_str().ok())
+                .is_some_and(|v| v.starts_with(PROBLEM_JSON));
+            if is_problem {
+                return res;
+            }
+            let e = match status {
+                StatusCode::NOT_FOUND => ServiceError::NotFound,
+                StatusCode::METHOD_NOT_ALLOWED => ServiceError::MethodNotAllowed,
+                StatusCode::GATEWAY_TIMEOUT | StatusCode::REQUEST_TIMEOUT => ServiceError::RequestTimeout,
+                _ => ServiceError::Internal(format!("framework answered {status}")),
+            };
+            let mut p = e.problem();
+            p.status = status.as_u16();
+            p
+        }
+        None => return res,
+    };
+    let (mut parts, _) = res.into_parts();
+    let mut out = problem_response(status, &Problem { instance: Some(instance), request_id, ..problem });
+    // Keep headers such as Retry-After and Allow.
+    for (k, v) in parts.headers.drain().filter_map(|(k, v)| k.map(|k| (k, v))) {
+        if k != CONTENT_TYPE && k != axum::http::header::CONTENT_LENGTH {
+            out.headers_mut().insert(k, v);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statuses_are_named_by_the_variants() {
+        let cases = [
+            (ServiceError::BadRequest("x".into()), 400),
+            (ServiceError::Invalid(RequestError { field: "f".into(), message: "m".into() }), 422),
+            (ServiceError::PayloadTooLarge { limit_bytes: 1 }, 413),
+            (ServiceError::NotFound, 404),
+            (ServiceError::MethodNotAllowed, 405),
+            (ServiceError::Overloaded { capacity: 1, retry_after_s: 1 }, 503),
+            (ServiceError::NotReady("draining".into()), 503),
+            (ServiceError::SimulationBudget("b".into()), 504),
+            (ServiceError::RequestTimeout, 504),
+            (ServiceError::Internal("secret".into()), 500),
+        ];
+        for (e, s) in cases {
+            assert_eq!(e.status().as_u16(), s);
+            assert_eq!(e.problem().status, s);
+        }
+    }
+
+    #[test]
+    fn internal_details_are_not_sent() {
+        let p = ServiceError::Internal("secret path /etc".into()).problem();
+        assert!(!p.detail.contains("secret"));
+    }
+
+    #[test]
+    fn invalid_names_the_field() {
+        let p = ServiceError::Invalid(RequestError { field: "adhesion.constant".into(), message: "bound".into() })
+            .problem();
+        assert_eq!(p.field.as_deref(), Some("adhesion.constant"));
+        assert!(p.detail.contains("adhesion.constant"));
+    }
+}

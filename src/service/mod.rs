@@ -1,0 +1,22 @@
+//! The HTTP service: a thin layer over [`crate::engine`] and [`crate::api`].
+//!
+//! * [`startup`]: router, binding, graceful shutdown.
+//! * [`configuration`]: embedded defaults, file, environment.
+//! * [`telemetry`]: logs, request ids, metrics.
+//! * [`error`]: the one error type and its problem+json rendering.
+//! * [`routes`]: one module per resource.
+//! * [`pool`]: the simulation thread pool and its admission control.
+//! * [`cache`]: canonical keys, single flight, quantization.
+
+pub mod cache;
+pub mod configuration;
+pub mod error;
+pub mod extract;
+pub mod pool;
+pub mod routes;
+pub mod startup;
+pub mod state;
+pub mod telemetry;
+
+pub use configuration::Settings;
+pub use startup::{Application, ShutdownHandle};

@@ -1,0 +1,61 @@
+//! `GET /healthz` (liveness) and `GET /readyz` (readiness: not draining, pool not full).
+
+use crate::service::error::{Problem, ServiceError};
+use crate::service::state::SharedState;
+use axum::extract::State;
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::Ordering;
+use utoipa::ToSchema;
+
+/// Health answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Health {
+    /// `ok`.
+    pub status: String,
+    /// Model and numerics version.
+    pub model_version: String,
+}
+
+/// Readiness answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Readiness {
+    /// Always true in a 200 answer.
+    pub ready: bool,
+    /// Simulations running.
+    pub busy_slots: usize,
+    /// Admitted simulations waiting for a worker.
+    pub queue_depth: usize,
+    /// Worker threads plus queue places.
+    pub capacity: usize,
+}
+
+/// Liveness: the process answers.
+#[utoipa::path(get, path = "/healthz", tag = "operations", responses((status = 200, description = "Alive", body = Health)))]
+pub async fn healthz() -> axum::Json<Health> {
+    axum::Json(Health { status: "ok".into(), model_version: crate::engine::MODEL_VERSION.into() })
+}
+
+/// Readiness: 503 while draining for shutdown or while every pool place is taken.
+#[utoipa::path(
+    get,
+    path = "/readyz",
+    tag = "operations",
+    responses(
+        (status = 200, description = "Ready for traffic", body = Readiness),
+        (status = 503, description = "Draining or pool saturated", body = Problem, content_type = "application/problem+json"),
+    )
+)]
+pub async fn readyz(State(state): State<SharedState>) -> Result<axum::Json<Readiness>, ServiceError> {
+    if state.draining.load(Ordering::SeqCst) {
+        return Err(ServiceError::NotReady("draining for shutdown".into()));
+    }
+    if state.pool.saturated() {
+        return Err(ServiceError::NotReady("every simulation slot and queue place is taken".into()));
+    }
+    Ok(axum::Json(Readiness {
+        ready: state.ready(),
+        busy_slots: state.pool.busy(),
+        queue_depth: state.pool.queue_depth(),
+        capacity: state.pool.capacity(),
+    }))
+}

@@ -1,0 +1,213 @@
+//! Builds the router, binds the listener (port 0 works: [`Application::local_addr`] is the
+//! address actually bound), serves, and shuts down gracefully within the configured bound.
+
+use super::cache::PredictionCache;
+use super::configuration::Settings;
+use super::error::{render_problems, ServiceError};
+use super::pool::{Pool, PoolBuildError};
+use super::routes;
+use super::state::{AppState, SharedState};
+use super::telemetry::{metrics_handle, track_http};
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::StatusCode;
+use axum::middleware::from_fn;
+use axum::routing::{get, post};
+use axum::Router;
+use std::future::IntoFuture;
+use std::net::SocketAddr;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+use tower::ServiceBuilder;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
+use utoipa::OpenApi;
+use utoipa_swagger_ui::SwaggerUi;
+
+/// Why the service could not start or stopped abnormally.
+#[derive(Debug, thiserror::Error)]
+pub enum StartupError {
+    /// The simulation pool could not be built.
+    #[error(transparent)]
+    Pool(#[from] PoolBuildError),
+    /// Binding or serving failed.
+    #[error("{context}: {source}")]
+    Io {
+        /// What was being done.
+        context: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The OpenAPI document could not be serialized.
+    #[error("OpenAPI document: {0}")]
+    OpenApi(#[from] serde_json::Error),
+}
+
+/// Builds the shared state from the settings.
+pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
+    let pool = Pool::new(
+        settings.worker_threads(),
+        settings.pool.queue,
+        settings.simulation_budget(),
+        settings.pool.retry_after_s,
+    )?;
+    let cache = PredictionCache::new(&settings.cache);
+    let openapi_json = serde_json::to_value(routes::openapi::ApiDoc::openapi())?;
+    Ok(Arc::new(AppState {
+        limits: settings.request_limits(),
+        settings,
+        pool,
+        cache,
+        draining: Default::default(),
+        openapi_json,
+    }))
+}
+
+/// The router with every route and layer.
+pub fn router(state: SharedState) -> Router {
+    let body_limit = state.settings.limits.max_body_bytes;
+    let timeout = state.settings.request_timeout();
+    let layers = ServiceBuilder::new()
+        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|req: &Request| {
+                    let id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("-");
+                    tracing::info_span!("request", method = %req.method(), path = %req.uri().path(), request_id = %id)
+                })
+                .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
+        )
+        .layer(PropagateRequestIdLayer::x_request_id())
+        .layer(from_fn(track_http))
+        .layer(from_fn(render_problems))
+        .layer(CatchPanicLayer::new())
+        .layer(TimeoutLayer::with_status_code(StatusCode::GATEWAY_TIMEOUT, timeout));
+    Router::new()
+        .route("/predict", post(routes::predict::post_predict).get(routes::predict::get_predict))
+        .route("/predict/batch", post(routes::batch::post_batch))
+        .route("/spacing", post(routes::spacing::post_spacing))
+        .route("/healthz", get(routes::health::healthz))
+        .route("/readyz", get(routes::health::readyz))
+        .route("/metrics", get(routes::metrics::metrics))
+        .route("/openapi.json", get(routes::openapi::openapi_json))
+        .merge(SwaggerUi::new("/docs").config(utoipa_swagger_ui::Config::from("/openapi.json")))
+        .fallback(|| async { ServiceError::NotFound })
+        .method_not_allowed_fallback(|| async { ServiceError::MethodNotAllowed })
+        .layer(DefaultBodyLimit::max(body_limit))
+        .with_state(state)
+        .layer(layers)
+}
+
+/// Starts draining: readiness turns false, the listener stops accepting, in-flight requests
+/// get `server.shutdown_grace_s` to finish.
+#[derive(Clone)]
+pub struct ShutdownHandle {
+    tx: Arc<watch::Sender<bool>>,
+    state: SharedState,
+}
+
+impl ShutdownHandle {
+    /// Begins graceful shutdown (idempotent).
+    pub fn shutdown(&self) {
+        self.state.draining.store(true, Ordering::SeqCst);
+        self.tx.send_replace(true);
+    }
+}
+
+/// A bound, not yet running service.
+pub struct Application {
+    listener: TcpListener,
+    addr: SocketAddr,
+    state: SharedState,
+    tx: Arc<watch::Sender<bool>>,
+}
+
+impl Application {
+    /// Builds the state and binds `settings.server.bind`.
+    pub async fn build(settings: Settings) -> Result<Self, StartupError> {
+        let bind = settings.server.bind.clone();
+        let state = build_state(settings)?;
+        let _ = metrics_handle();
+        let listener = TcpListener::bind(&bind)
+            .await
+            .map_err(|source| StartupError::Io { context: format!("binding {bind}"), source })?;
+        let addr = listener
+            .local_addr()
+            .map_err(|source| StartupError::Io { context: "reading local address".into(), source })?;
+        let (tx, _) = watch::channel(false);
+        Ok(Self { listener, addr, state, tx: Arc::new(tx) })
+    }
+
+    /// The address actually bound.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The shared state (for tests and instrumentation).
+    pub fn state(&self) -> SharedState {
+        self.state.clone()
+    }
+
+    /// A handle that starts graceful shutdown.
+    pub fn shutdown_handle(&self) -> ShutdownHandle {
+        ShutdownHandle { tx: self.tx.clone(), state: self.state.clone() }
+    }
+
+    /// Serves until shut down, then drains within the grace period.
+    pub async fn run_until_stopped(self) -> Result<(), StartupError> {
+        let grace = self.state.settings.shutdown_grace();
+        let app = router(self.state.clone());
+        let mut rx = self.tx.subscribe();
+        let mut rx2 = self.tx.subscribe();
+        let signal = async move {
+            let _ = rx.wait_for(|stop| *stop).await;
+        };
+        tracing::info!(addr = %self.addr, threads = self.state.pool.threads(), capacity = self.state.pool.capacity(), "listening");
+        let server = axum::serve(self.listener, app).with_graceful_shutdown(signal).into_future();
+        tokio::pin!(server);
+        let io = |source| StartupError::Io { context: "serving".into(), source };
+        tokio::select! {
+            r = &mut server => r.map_err(io)?,
+            _ = rx2.wait_for(|stop| *stop) => {
+                tracing::info!(grace_s = grace.as_secs_f64(), "draining");
+                match tokio::time::timeout(grace, &mut server).await {
+                    Ok(r) => r.map_err(io)?,
+                    Err(_) => tracing::warn!("shutdown grace elapsed with requests still in flight; exiting"),
+                }
+            }
+        }
+        tracing::info!("stopped");
+        Ok(())
+    }
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        if let Err(e) = tokio::signal::ctrl_c().await {
+            tracing::error!(error = %e, "cannot listen for Ctrl-C");
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "cannot listen for SIGTERM");
+                std::future::pending::<()>().await;
+            }
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => tracing::info!("Ctrl-C received"),
+        _ = term => tracing::info!("SIGTERM received"),
+    }
+}

@@ -1,0 +1,111 @@
+//! Logs (tracing, human or JSON), request ids, and Prometheus metrics.
+
+use super::configuration::{LogFormat, TelemetrySettings};
+use axum::extract::{MatchedPath, Request};
+use axum::middleware::Next;
+use axum::response::Response;
+use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
+use std::sync::OnceLock;
+use std::time::Instant;
+use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::EnvFilter;
+
+/// Metric names, one place.
+pub mod names {
+    /// Counter: HTTP requests by route, method and status.
+    pub const HTTP_REQUESTS: &str = "ptc_brake_http_requests_total";
+    /// Histogram: HTTP request latency (s) by route, method and status.
+    pub const HTTP_LATENCY_SECONDS: &str = "ptc_brake_http_request_duration_seconds";
+    /// Counter: cache hits.
+    pub const CACHE_HITS: &str = "ptc_brake_cache_hits_total";
+    /// Counter: cache misses.
+    pub const CACHE_MISSES: &str = "ptc_brake_cache_misses_total";
+    /// Counter: cache evictions by cause (size, expired).
+    pub const CACHE_EVICTIONS: &str = "ptc_brake_cache_evictions_total";
+    /// Gauge: cached entries.
+    pub const CACHE_ENTRIES: &str = "ptc_brake_cache_entries";
+    /// Counter: simulations started.
+    pub const SIMULATIONS: &str = "ptc_brake_simulations_total";
+    /// Histogram: simulation wall time (s) by outcome.
+    pub const SIMULATION_SECONDS: &str = "ptc_brake_simulation_duration_seconds";
+    /// Gauge: simulations running.
+    pub const POOL_BUSY: &str = "ptc_brake_pool_busy_slots";
+    /// Gauge: admitted simulations waiting for a worker.
+    pub const POOL_QUEUE_DEPTH: &str = "ptc_brake_pool_queue_depth";
+    /// Gauge: worker threads.
+    pub const POOL_THREADS: &str = "ptc_brake_pool_threads";
+    /// Gauge: worker threads plus queue places.
+    pub const POOL_CAPACITY: &str = "ptc_brake_pool_capacity";
+    /// Counter: requests refused with 503.
+    pub const SHED: &str = "ptc_brake_shed_total";
+}
+
+/// Installs the global tracing subscriber (once per process; later calls do nothing).
+/// `RUST_LOG`, when set, takes precedence over the configured filter.
+pub fn init_tracing(t: &TelemetrySettings) {
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&t.filter));
+    let registry = tracing_subscriber::registry().with(filter);
+    let _ = match t.format {
+        LogFormat::Human => registry.with(tracing_subscriber::fmt::layer()).try_init(),
+        LogFormat::Json => registry.with(tracing_subscriber::fmt::layer().json().flatten_event(true)).try_init(),
+    };
+}
+
+static RECORDER: OnceLock<Option<PrometheusHandle>> = OnceLock::new();
+
+const LATENCY_BUCKETS_S: &[f64] =
+    &[0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0];
+
+/// The process-wide Prometheus recorder, installed on first use. `None` if another recorder
+/// was installed first (the service then answers `/metrics` with an empty body).
+pub fn metrics_handle() -> Option<PrometheusHandle> {
+    RECORDER
+        .get_or_init(|| {
+            let b = PrometheusBuilder::new()
+                .set_buckets_for_metric(Matcher::Suffix("_seconds".to_string()), LATENCY_BUCKETS_S)
+                .ok()?;
+            match b.install_recorder() {
+                Ok(h) => {
+                    describe();
+                    Some(h)
+                }
+                Err(e) => {
+                    tracing::warn!(error = %e, "metrics recorder not installed");
+                    None
+                }
+            }
+        })
+        .clone()
+}
+
+fn describe() {
+    use metrics::{describe_counter, describe_gauge, describe_histogram, Unit};
+    describe_counter!(names::HTTP_REQUESTS, "HTTP requests by route, method and status");
+    describe_histogram!(names::HTTP_LATENCY_SECONDS, Unit::Seconds, "HTTP request latency");
+    describe_counter!(names::CACHE_HITS, "Prediction cache hits (including joined in-flight runs)");
+    describe_counter!(names::CACHE_MISSES, "Prediction cache misses (a simulation was run)");
+    describe_counter!(names::CACHE_EVICTIONS, "Prediction cache evictions by cause");
+    describe_gauge!(names::CACHE_ENTRIES, "Cached predictions");
+    describe_counter!(names::SIMULATIONS, "Simulations started");
+    describe_histogram!(names::SIMULATION_SECONDS, Unit::Seconds, "Simulation wall time by outcome");
+    describe_gauge!(names::POOL_BUSY, "Simulations running");
+    describe_gauge!(names::POOL_QUEUE_DEPTH, "Admitted simulations waiting for a worker");
+    describe_gauge!(names::POOL_THREADS, "Simulation worker threads");
+    describe_gauge!(names::POOL_CAPACITY, "Worker threads plus queue places");
+    describe_counter!(names::SHED, "Requests refused with 503 because the pool was full");
+}
+
+/// Middleware: counts requests and records latency by matched route, method and status.
+pub async fn track_http(req: Request, next: Next) -> Response {
+    let started = Instant::now();
+    let route =
+        req.extensions().get::<MatchedPath>().map(|m| m.as_str().to_string()).unwrap_or_else(|| "unmatched".into());
+    let method = req.method().to_string();
+    let res = next.run(req).await;
+    let status = res.status().as_u16().to_string();
+    let labels = [("route", route), ("method", method), ("status", status)];
+    metrics::counter!(names::HTTP_REQUESTS, &labels).increment(1);
+    metrics::histogram!(names::HTTP_LATENCY_SECONDS, &labels).record(started.elapsed().as_secs_f64());
+    res
+}
