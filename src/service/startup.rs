@@ -171,7 +171,7 @@ impl Application {
         let io = |source| StartupError::Io { context: "serving".into(), source };
         tokio::select! {
             r = &mut server => r.map_err(io)?,
-            _ = rx2.wait_for(|stop| *stop) => {
+            _ = async { rx2.wait_for(|stop| *stop).await.map(|_| ()) } => {
                 tracing::info!(grace_s = grace.as_secs_f64(), "draining");
                 match tokio::time::timeout(grace, &mut server).await {
                     Ok(r) => r.map_err(io)?,

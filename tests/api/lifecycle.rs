@@ -1,0 +1,67 @@
+//! Graceful shutdown: in-process through the shutdown handle, and the binary under SIGTERM.
+
+use crate::helpers::{slow_request, spawn_app};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_lets_an_in_flight_request_finish() {
+    let app = spawn_app().await;
+    let (client, url) = (app.client.clone(), app.url("/predict"));
+    let in_flight = tokio::spawn(async move {
+        let r = client.post(url).json(&slow_request(300)).send().await.expect("POST");
+        (r.status().as_u16(), r.json::<serde_json::Value>().await.expect("JSON"))
+    });
+    app.wait_busy(1).await;
+    app.shutdown.shutdown();
+    assert!(!app.state.ready(), "not ready while draining");
+    let (status, body) = in_flight.await.expect("task");
+    assert_eq!(status, 200, "{body}");
+    assert_eq!(body["stopped"], true);
+    let stopped = tokio::time::timeout(Duration::from_secs(20), app.server).await;
+    assert!(matches!(stopped, Ok(Ok(Ok(())))), "server ended cleanly");
+    assert!(app.client.get(format!("http://{}/healthz", app.addr)).send().await.is_err(), "no longer listening");
+}
+
+#[test]
+fn the_binary_serves_with_env_overrides_and_stops_on_sigterm() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ptc-brake"))
+        .args(["serve", "--bind", "127.0.0.1:0"])
+        .env("PTC_BRAKE__TELEMETRY__FORMAT", "json")
+        .env("PTC_BRAKE__POOL__QUEUE", "5")
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start ptc-brake serve");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    // The first JSON line is the "listening" event with the bound address.
+    let listening: serde_json::Value = loop {
+        let line = lines.next().expect("a log line").expect("utf-8");
+        let v: serde_json::Value = serde_json::from_str(&line).expect("JSON log line");
+        if v["message"] == "listening" {
+            break v;
+        }
+    };
+    let addr = listening["addr"].as_str().expect("addr").to_string();
+    let threads = listening["threads"].as_u64().expect("threads");
+    assert_eq!(listening["capacity"].as_u64(), Some(threads + 5), "PTC_BRAKE__POOL__QUEUE applied");
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
+    rt.block_on(async {
+        let r = reqwest::get(format!("http://{addr}/healthz")).await.expect("GET");
+        assert_eq!(r.status(), 200);
+    });
+    let killed = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().expect("kill");
+    assert!(killed.success());
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            assert!(status.success(), "exit status {status}");
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "did not stop on SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

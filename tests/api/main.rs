@@ -1,0 +1,12 @@
+//! Integration tests of the HTTP service over real TCP: each test spawns its own app on port 0.
+
+mod batch;
+mod cache;
+mod errors;
+mod helpers;
+mod lifecycle;
+mod openapi;
+mod operations;
+mod predict;
+mod shedding;
+mod spacing;

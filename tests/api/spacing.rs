@@ -1,0 +1,63 @@
+//! POST /spacing.
+
+use crate::helpers::{notch_request, spawn_app};
+use serde_json::json;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn spacing_verdicts() {
+    let app = spawn_app().await;
+    let stop = app.predict(&notch_request()).await["stopping_distance_m"].as_f64().expect("stops");
+    let ask = |gap: f64, leader: Option<serde_json::Value>| {
+        let mut b = json!({"follower": notch_request(), "gap_m": gap, "safety_margin_m": 100});
+        if let Some(l) = leader {
+            b["leader"] = l;
+        }
+        b
+    };
+    let a = app.post("/spacing", &ask(2500.0, None)).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    assert_eq!(a.body["status"], "clear");
+    assert_eq!(a.body["required_spacing_m"].as_f64(), Some(stop + 100.0));
+    assert_eq!(a.body["margin_m"].as_f64(), Some(2500.0 - (stop + 100.0)));
+    assert_eq!(a.body["follower"]["stopping_distance_m"].as_f64(), Some(stop));
+    assert!(a.body.get("leader").is_none());
+    // Margin below 10 % of the required spacing.
+    let a = app.post("/spacing", &ask(stop + 100.0 + 0.05 * (stop + 100.0), None)).await;
+    assert_eq!(a.body["status"], "caution", "{}", a.body);
+    let a = app.post("/spacing", &ask(stop, None)).await;
+    assert_eq!(a.body["status"], "violation");
+    assert!(a.body["margin_m"].as_f64().unwrap_or(0.0) < 0.0);
+    // An identical leader braking at the same moment is credited with its own distance.
+    let a = app.post("/spacing", &ask(150.0, Some(notch_request()))).await;
+    assert_eq!(a.body["required_spacing_m"].as_f64(), Some(100.0), "{}", a.body);
+    assert_eq!(a.body["status"], "clear");
+    assert_eq!(a.body["leader"]["stopping_distance_m"].as_f64(), Some(stop));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_follower_that_does_not_stop_is_a_violation() {
+    let app = spawn_app().await;
+    let mut follower = notch_request();
+    follower["model"]["max_distance_m"] = json!(100);
+    let a = app.post("/spacing", &json!({"follower": follower, "gap_m": 100000, "safety_margin_m": 0})).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    assert_eq!(a.body["status"], "violation");
+    assert!(a.body["required_spacing_m"].is_null());
+    assert!(a.body["detail"].as_str().unwrap_or_default().contains("does not stop"));
+    assert_eq!(a.body["follower"]["stopped"], false);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn spacing_problems_name_the_field() {
+    let app = spawn_app().await;
+    let a = app.post("/spacing", &json!({"follower": notch_request(), "gap_m": -1, "safety_margin_m": 100})).await;
+    assert_eq!(a.problem(422)["field"], "gap_m");
+    let mut leader = notch_request();
+    leader["initial_speed_kmh"] = json!(999);
+    let a = app
+        .post("/spacing", &json!({"follower": notch_request(), "gap_m": 1, "safety_margin_m": 1, "leader": leader}))
+        .await;
+    assert_eq!(a.problem(422)["field"], "leader.initial_speed_kmh");
+    let a = app.post("/spacing", &json!({"follower": notch_request(), "gap": 1, "safety_margin_m": 1})).await;
+    a.problem(400);
+}
