@@ -47,7 +47,10 @@ pub fn init_tracing(t: &TelemetrySettings) {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&t.filter));
     let registry = tracing_subscriber::registry().with(filter);
     let _ = match t.format {
-        LogFormat::Human => registry.with(tracing_subscriber::fmt::layer()).try_init(),
+        LogFormat::Human => {
+            let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
+            registry.with(tracing_subscriber::fmt::layer().with_ansi(ansi)).try_init()
+        }
         LogFormat::Json => registry.with(tracing_subscriber::fmt::layer().json().flatten_event(true)).try_init(),
     };
 }
