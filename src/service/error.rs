@@ -60,7 +60,7 @@ pub enum ServiceError {
     #[error("method not allowed on this resource")]
     MethodNotAllowed,
     /// 503: every simulation slot and queue place is taken.
-    #[error("all {capacity} simulation slots and queue places are taken; retry in {retry_after_s} s")]
+    #[error("every simulation slot and queue place is taken (capacity {capacity}); retry in {retry_after_s} s")]
     Overloaded {
         /// Slots plus queue places.
         capacity: usize,
@@ -68,7 +68,7 @@ pub enum ServiceError {
         retry_after_s: u64,
     },
     /// 503 from `/readyz`: draining or saturated.
-    #[error("not ready: {0}")]
+    #[error("{0}")]
     NotReady(String),
     /// 504: the simulation ran out of its wall-time budget.
     #[error("{0}")]
