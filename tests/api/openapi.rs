@@ -29,6 +29,11 @@ async fn served_document_is_the_committed_one_and_declares_bounds_and_statuses()
     let speed = &doc["components"]["schemas"]["PredictRequest"]["properties"]["initial_speed_kmh"];
     assert_eq!(speed["maximum"], 250.0, "{speed}");
     assert_eq!(speed["exclusiveMinimum"], 0.0, "{speed}");
+    assert_eq!(doc["components"]["schemas"]["PredictRequest"]["properties"]["consist"]["minItems"], 1);
+    assert_eq!(
+        doc["paths"]["/predict/batch"]["post"]["requestBody"]["content"]["application/json"]["schema"]["minItems"],
+        1
+    );
     let post = &doc["paths"]["/predict"]["post"]["responses"];
     for s in ["200", "400", "413", "422", "500", "503", "504"] {
         assert!(post.get(s).is_some(), "POST /predict declares {s}");

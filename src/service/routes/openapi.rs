@@ -2,7 +2,8 @@
 
 use crate::service::state::SharedState;
 use axum::extract::State;
-use utoipa::OpenApi;
+use utoipa::openapi::{RefOr, Schema};
+use utoipa::{Modify, OpenApi};
 
 /// The service's OpenAPI document, generated from the handlers and types.
 #[derive(OpenApi)]
@@ -12,6 +13,7 @@ use utoipa::OpenApi;
         description = "Freight-train stopping-distance prediction. Errors are RFC 9457 application/problem+json.",
         license(name = "MIT")
     ),
+    modifiers(&ServiceBounds),
     paths(
         super::predict::post_predict,
         super::predict::get_predict,
@@ -29,6 +31,37 @@ use utoipa::OpenApi;
     )
 )]
 pub struct ApiDoc;
+
+/// Bounds the service enforces that the derived schemas do not carry: a consist and a batch
+/// list at least one entry.
+pub struct ServiceBounds;
+
+impl Modify for ServiceBounds {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let request = openapi.components.as_mut().and_then(|c| c.schemas.get_mut("PredictRequest"));
+        if let Some(RefOr::T(Schema::Object(o))) = request {
+            if let Some(RefOr::T(Schema::Array(a))) = o.properties.get_mut("consist") {
+                a.min_items = Some(1);
+            }
+        }
+        let batch = openapi
+            .paths
+            .paths
+            .get_mut("/predict/batch")
+            .and_then(|p| p.post.as_mut())
+            .and_then(|op| match op.request_body.as_mut() {
+                Some(RefOr::T(b)) => Some(b),
+                _ => None,
+            })
+            .and_then(|b| match b.content.get_mut("application/json") {
+                Some(RefOr::T(c)) => c.schema.as_mut(),
+                _ => None,
+            });
+        if let Some(RefOr::T(Schema::Array(a))) = batch {
+            a.min_items = Some(1);
+        }
+    }
+}
 
 /// The document as pretty JSON with a trailing newline: what `ptc-brake openapi` prints and
 /// `openapi/openapi.json` holds.
