@@ -86,7 +86,6 @@ impl Pool {
         let budget = self.budget;
         let span = tracing::Span::current();
         self.threads.spawn(move || {
-            let _guard = guard;
             let _entered = span.enter();
             busy.fetch_add(1, Ordering::SeqCst);
             simulations.fetch_add(1, Ordering::SeqCst);
@@ -103,6 +102,8 @@ impl Pool {
             metrics::histogram!(names::SIMULATION_SECONDS, "outcome" => outcome).record(elapsed.as_secs_f64());
             tracing::debug!(elapsed_ms = elapsed.as_secs_f64() * 1e3, outcome, "simulation finished");
             busy.fetch_sub(1, Ordering::SeqCst);
+            // Free the place before answering, so a client that has its answer finds it free.
+            drop(guard);
             let result = match result {
                 Ok(r) => r.map_err(ServiceError::from),
                 Err(_) => Err(ServiceError::Internal("the simulation panicked".to_string())),
