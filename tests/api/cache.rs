@@ -94,3 +94,23 @@ async fn quantization_is_conservative_and_echoes_the_simulated_inputs() {
     assert!(q >= x, "quantized {q} < exact {x}");
     assert!(e.get("simulated_inputs").is_none());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_cache_evicts_and_counts_it() {
+    let evictions = |text: &str| -> f64 {
+        text.lines()
+            .filter(|l| l.starts_with("ptc_brake_cache_evictions_total{cause=\"size\"}"))
+            .filter_map(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
+            .sum()
+    };
+    let app = spawn_app_with(|s| s.cache.max_entries = 1).await;
+    let (_, before) = app.get_text("/metrics").await;
+    for v in [40, 41, 42] {
+        let mut r = notch_request();
+        r["initial_speed_kmh"] = json!(v);
+        app.predict(&r).await;
+    }
+    let (_, after) = app.get_text("/metrics").await;
+    assert!(evictions(&after) >= evictions(&before) + 1.0, "{after}");
+    assert!(app.state.cache.entries().await <= 1);
+}

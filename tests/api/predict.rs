@@ -62,9 +62,6 @@ async fn get_predict_problems_name_the_query_parameter() {
     assert_eq!(a.problem(422)["field"], "locomotives");
     let a = app.get("/predict?speed_kmh=90&mu=0.2&notch=4").await;
     assert_eq!(a.problem(422)["field"], "notch");
-    // Without notch the request default (MRAC) applies, which this engine version rejects.
-    let a = app.get("/predict?speed_kmh=90&mu=0.2").await;
-    assert_eq!(a.problem(422)["field"], "braking.control.mrac");
     // Missing or mistyped parameters are malformed.
     let a = app.get("/predict?mu=0.2").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("speed_kmh"), "{}", a.body);
@@ -73,4 +70,27 @@ async fn get_predict_problems_name_the_query_parameter() {
     let a = app.get("/predict?speed_kmh=90&mu=0.2&colour=red").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("colour"));
     assert_eq!(app.simulations(), 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn get_predict_without_notch_applies_the_request_default_control() {
+    let app = spawn_app().await;
+    let posted = app
+        .post(
+            "/predict",
+            &serde_json::json!({"consist": [{"preset": "locomotive_sd90mac", "count": 1},
+                                            {"preset": "wagon_loaded", "count": 2}],
+                                "initial_speed_kmh": 54, "adhesion": {"constant": 0.4},
+                                "braking": {"motor": "dc"}}),
+        )
+        .await;
+    let got = app.get("/predict?locomotives=1&wagons=2&speed_kmh=54&mu=0.4&motor=dc").await;
+    assert_eq!(got.status, posted.status, "{}", got.body);
+    if got.status == 200 {
+        assert_eq!(numbers(&got.body), numbers(&posted.body));
+    } else {
+        // This engine version rejects the default (MRAC) control; both forms say so alike.
+        assert_eq!(got.problem(422)["field"], posted.problem(422)["field"]);
+        assert_eq!(got.body["detail"], posted.body["detail"]);
+    }
 }

@@ -48,3 +48,11 @@ async fn an_exhausted_budget_answers_504_and_frees_the_slot() {
     other["initial_speed_kmh"] = serde_json::json!(60);
     app.post("/predict", &other).await.problem(504);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_request_timeout_answers_504_problem() {
+    let app = spawn_app_with(|s| s.server.request_timeout_s = 0.05).await;
+    let a = app.post("/predict", &slow_request(300)).await;
+    let p = a.problem(504);
+    assert_eq!(p["type"], "/problems/request-timeout");
+}
