@@ -1,6 +1,6 @@
 //! Graceful shutdown: in-process through the shutdown handle, and the binary under SIGTERM.
 
-use crate::helpers::{slow_request, spawn_app};
+use crate::helpers::{slow_request, spawn_app, spawn_app_with};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -24,10 +24,29 @@ async fn shutdown_lets_an_in_flight_request_finish() {
     assert!(app.client.get(format!("http://{}/healthz", app.addr)).send().await.is_err(), "no longer listening");
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_does_not_wait_beyond_the_grace_period() {
+    let app = spawn_app_with(|s| s.server.shutdown_grace_s = 0.1).await;
+    let (client, url) = (app.client.clone(), app.url("/predict"));
+    let in_flight = tokio::spawn(async move { client.post(url).json(&slow_request(399)).send().await.is_ok() });
+    app.wait_busy(1).await;
+    app.shutdown.shutdown();
+    let stopped = tokio::time::timeout(Duration::from_secs(20), app.server).await;
+    assert!(matches!(stopped, Ok(Ok(Ok(())))), "server ended");
+    assert_eq!(app.state.pool.busy(), 1, "the server stopped at the grace bound, before the simulation ended");
+    // The cut-off request gets no answer.
+    let _ = in_flight.await;
+}
+
 #[test]
-fn the_binary_serves_with_env_overrides_and_stops_on_sigterm() {
+fn the_binary_serves_with_config_file_and_env_overrides_and_stops_on_sigterm() {
+    let dir = std::env::temp_dir().join(format!("ptc-brake-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("local.toml");
+    std::fs::write(&file, "[pool]\nthreads = 1\nqueue = 3\n").expect("write config");
     let mut child = Command::new(env!("CARGO_BIN_EXE_ptc-brake"))
-        .args(["serve", "--bind", "127.0.0.1:0"])
+        .args(["serve", "--bind", "127.0.0.1:0", "--config"])
+        .arg(&file)
         .env("PTC_BRAKE__TELEMETRY__FORMAT", "json")
         .env("PTC_BRAKE__POOL__QUEUE", "5")
         .env_remove("RUST_LOG")
@@ -46,8 +65,8 @@ fn the_binary_serves_with_env_overrides_and_stops_on_sigterm() {
         }
     };
     let addr = listening["addr"].as_str().expect("addr").to_string();
-    let threads = listening["threads"].as_u64().expect("threads");
-    assert_eq!(listening["capacity"].as_u64(), Some(threads + 5), "PTC_BRAKE__POOL__QUEUE applied");
+    assert_eq!(listening["threads"].as_u64(), Some(1), "--config applied");
+    assert_eq!(listening["capacity"].as_u64(), Some(1 + 5), "PTC_BRAKE__POOL__QUEUE overrides the file");
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     rt.block_on(async {
         let r = reqwest::get(format!("http://{addr}/healthz")).await.expect("GET");

@@ -1,4 +1,5 @@
 //! Integration tests of the HTTP service over real TCP: each test spawns its own app on port 0.
+#![forbid(unsafe_code)]
 
 mod batch;
 mod cache;
