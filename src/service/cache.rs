@@ -103,6 +103,31 @@ pub fn quantize(req: &mut PredictRequest, q: &QuantizeSettings) -> SimulatedInpu
     SimulatedInputs { initial_speed_kmh: req.initial_speed_kmh, adhesion: req.adhesion.clone() }
 }
 
+/// Approximate memory held by a cached prediction (bytes): traces dominate.
+pub fn approx_bytes(p: &Prediction) -> u64 {
+    let f = std::mem::size_of::<f64>() as u64;
+    let axles: u64 = p.peak_normalized_creep_by_axle.iter().map(|v| v.len() as u64 * f + 24).sum();
+    let couplers =
+        p.coupler_envelope.len() as u64 * std::mem::size_of::<crate::engine::prediction::CouplerPeak>() as u64;
+    let trace = p.trace.as_ref().map_or(0, |t| {
+        let series = [
+            &t.time_s,
+            &t.distance_m,
+            &t.speed_kmh,
+            &t.braking_torque_nm,
+            &t.motor_current_a,
+            &t.excitation_frequency_hz,
+            &t.normalized_creep,
+            &t.max_normalized_creep,
+            &t.mu,
+        ];
+        let scalars: u64 = series.iter().map(|v| v.len() as u64 * f).sum();
+        let forces: u64 = t.coupler_force_kn.iter().map(|v| v.len() as u64 * f + 24).sum();
+        scalars + forces
+    });
+    std::mem::size_of::<Prediction>() as u64 + 512 + axles + couplers + trace
+}
+
 /// The cache, or a pass-through when disabled.
 #[derive(Clone)]
 pub struct PredictionCache {
@@ -116,7 +141,11 @@ impl PredictionCache {
             return Self { inner: None };
         }
         let cache = moka::future::Cache::builder()
-            .max_capacity(s.max_entries)
+            // Weighed in KiB, so a few traced predictions cannot take all memory.
+            .weigher(|_key: &String, p: &Arc<Prediction>| {
+                u32::try_from(approx_bytes(p).div_ceil(1024)).unwrap_or(u32::MAX)
+            })
+            .max_capacity(s.max_size_kib)
             .time_to_live(Duration::from_secs(s.ttl_s))
             .eviction_listener(|_key, _value, cause| {
                 let cause = match cause {
@@ -212,6 +241,21 @@ mod tests {
         let c = request(v).into_scenario().unwrap();
         assert_ne!(canonical_key(&a), canonical_key(&c));
         assert!(canonical_key(&a).starts_with(MODEL_VERSION));
+    }
+
+    #[test]
+    fn traces_weigh_in() {
+        let plain = request(base()).into_scenario().unwrap();
+        let mut v = base();
+        v["output"] = serde_json::json!({"trace": true, "trace_interval_s": 0.1});
+        let traced = request(v).into_scenario().unwrap();
+        let budget = crate::engine::Budget::unlimited();
+        let (a, b) =
+            (crate::engine::predict(&plain, &budget).unwrap(), crate::engine::predict(&traced, &budget).unwrap());
+        let samples = b.trace.as_ref().map_or(0, |t| t.time_s.len()) as u64;
+        assert!(samples > 100);
+        assert!(approx_bytes(&a) < 4096, "{}", approx_bytes(&a));
+        assert!(approx_bytes(&b) >= approx_bytes(&a) + samples * 72);
     }
 
     #[test]

@@ -94,8 +94,8 @@ pub struct PoolSettings {
 pub struct CacheSettings {
     /// Cache on or off.
     pub enabled: bool,
-    /// Most entries.
-    pub max_entries: u64,
+    /// Memory bound of the cached predictions (KiB, approximate).
+    pub max_size_kib: u64,
     /// Time to live (s).
     pub ttl_s: u64,
     /// Conservative quantization.

@@ -22,7 +22,7 @@ pub struct PredictionResponse {
     /// The prediction.
     #[serde(flatten)]
     pub prediction: Prediction,
-    /// Present when quantization changed what is simulated: the simulated speed and adhesion.
+    /// Present when quantization is on: the speed and adhesion actually simulated.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub simulated_inputs: Option<SimulatedInputs>,
 }

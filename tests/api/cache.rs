@@ -103,14 +103,14 @@ async fn a_full_cache_evicts_and_counts_it() {
             .filter_map(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
             .sum()
     };
-    let app = spawn_app_with(|s| s.cache.max_entries = 1).await;
+    let app = spawn_app_with(|s| s.cache.max_size_kib = 4).await;
     let (_, before) = app.get_text("/metrics").await;
-    for v in [40, 41, 42] {
+    for v in [40, 41, 42, 43, 44] {
         let mut r = notch_request();
         r["initial_speed_kmh"] = json!(v);
         app.predict(&r).await;
     }
     let (_, after) = app.get_text("/metrics").await;
     assert!(evictions(&after) >= evictions(&before) + 1.0, "{after}");
-    assert!(app.state.cache.entries().await <= 1);
+    assert!(app.state.cache.entries().await <= 2);
 }

@@ -23,7 +23,7 @@ async fn served_document_is_the_committed_one_and_declares_bounds_and_statuses()
     let a = app.get("/openapi.json").await;
     assert_eq!(a.status, 200);
     let committed: serde_json::Value = serde_json::from_str(COMMITTED).expect("committed JSON");
-    assert_eq!(a.body, committed);
+    assert!(a.body == committed, "served /openapi.json differs from openapi/openapi.json");
     let doc = &a.body;
     assert!(doc["openapi"].as_str().unwrap_or_default().starts_with("3.1"));
     let speed = &doc["components"]["schemas"]["PredictRequest"]["properties"]["initial_speed_kmh"];
