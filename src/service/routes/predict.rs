@@ -79,15 +79,18 @@ impl PredictQuery {
         if locomotives == 0 {
             return Err(RequestError { field: "locomotives".into(), message: "must be at least 1, got 0".into() });
         }
-        let mut consist =
-            vec![ConsistEntry { preset: Some(Preset::LocomotiveSd90mac), count: Some(locomotives), vehicle: None }];
+        let mut consist = vec![ConsistEntry {
+            preset: Some(Preset::LocomotiveSd90mac),
+            count: Some(locomotives),
+            ..Default::default()
+        }];
         let wagons = self.wagons.unwrap_or(0);
         if wagons > 0 {
             let preset = match self.load.unwrap_or(Load::Loaded) {
                 Load::Loaded => Preset::WagonLoaded,
                 Load::Empty => Preset::WagonEmpty,
             };
-            consist.push(ConsistEntry { preset: Some(preset), count: Some(wagons), vehicle: None });
+            consist.push(ConsistEntry { preset: Some(preset), count: Some(wagons), ..Default::default() });
         }
         Ok(PredictRequest {
             consist,
