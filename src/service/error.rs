@@ -211,10 +211,16 @@ pub async fn render_problems(req: Request, next: Next) -> Response {
     };
     let (mut parts, _) = res.into_parts();
     let mut out = problem_response(status, &Problem { instance: Some(instance), request_id, ..problem });
-    // Keep headers such as Retry-After and Allow.
-    for (k, v) in parts.headers.drain().filter_map(|(k, v)| k.map(|k| (k, v))) {
-        if k != CONTENT_TYPE && k != axum::http::header::CONTENT_LENGTH {
-            out.headers_mut().insert(k, v);
+    // Keep headers such as Retry-After and Allow (every value of repeated ones).
+    let mut name = None;
+    for (k, v) in parts.headers.drain() {
+        if k.is_some() {
+            name = k;
+        }
+        if let Some(k) = &name {
+            if k != CONTENT_TYPE && k != axum::http::header::CONTENT_LENGTH {
+                out.headers_mut().append(k.clone(), v);
+            }
         }
     }
     out
