@@ -7,6 +7,8 @@
 //! * [`routes`]: one module per resource.
 //! * [`pool`]: the simulation thread pool and its admission control.
 //! * [`cache`]: canonical keys, single flight, quantization.
+//! * [`state`]: shared state and the one path every prediction takes.
+//! * [`extract`]: JSON and query extractors that answer problem+json.
 
 pub mod cache;
 pub mod configuration;
