@@ -1,0 +1,83 @@
+//! `GET /openapi.json` (the generated OpenAPI 3.1 document) and the Swagger UI at `/docs`.
+
+use crate::service::state::SharedState;
+use axum::extract::State;
+use utoipa::openapi::{RefOr, Schema};
+use utoipa::{Modify, OpenApi};
+
+/// The service's OpenAPI document, generated from the handlers and types.
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "ptc-brake",
+        description = "Freight-train stopping-distance prediction. Errors are RFC 9457 application/problem+json.",
+        license(name = "MIT")
+    ),
+    modifiers(&ServiceBounds),
+    paths(
+        super::predict::post_predict,
+        super::predict::get_predict,
+        super::batch::post_batch,
+        super::spacing::post_spacing,
+        super::health::healthz,
+        super::health::readyz,
+        super::metrics::metrics,
+        openapi_json,
+    ),
+    tags(
+        (name = "predict", description = "Stopping-distance predictions"),
+        (name = "spacing", description = "Train spacing"),
+        (name = "operations", description = "Health, readiness, metrics, API description"),
+    )
+)]
+pub struct ApiDoc;
+
+/// Bounds the service enforces that the derived schemas do not carry: a consist and a batch
+/// list at least one entry.
+pub struct ServiceBounds;
+
+impl Modify for ServiceBounds {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let request = openapi.components.as_mut().and_then(|c| c.schemas.get_mut("PredictRequest"));
+        if let Some(RefOr::T(Schema::Object(o))) = request {
+            if let Some(RefOr::T(Schema::Array(a))) = o.properties.get_mut("consist") {
+                a.min_items = Some(1);
+            }
+        }
+        let batch = openapi
+            .paths
+            .paths
+            .get_mut("/predict/batch")
+            .and_then(|p| p.post.as_mut())
+            .and_then(|op| match op.request_body.as_mut() {
+                Some(RefOr::T(b)) => Some(b),
+                _ => None,
+            })
+            .and_then(|b| match b.content.get_mut("application/json") {
+                Some(RefOr::T(c)) => c.schema.as_mut(),
+                _ => None,
+            });
+        if let Some(RefOr::T(Schema::Array(a))) = batch {
+            a.min_items = Some(1);
+        }
+    }
+}
+
+/// The document as pretty JSON with a trailing newline: what `ptc-brake openapi` prints and
+/// `openapi/openapi.json` holds.
+pub fn openapi_pretty_json() -> String {
+    let mut s = ApiDoc::openapi().to_pretty_json().unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    s.push('\n');
+    s
+}
+
+/// This document.
+#[utoipa::path(
+    get,
+    path = "/openapi.json",
+    tag = "operations",
+    responses((status = 200, description = "The OpenAPI 3.1 document", body = Object))
+)]
+pub async fn openapi_json(State(state): State<SharedState>) -> axum::Json<serde_json::Value> {
+    axum::Json(state.openapi_json.clone())
+}
