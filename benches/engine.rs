@@ -5,6 +5,9 @@
 //!   Dormand–Prince reference.
 //! * `full_fidelity`: 1 locomotive + n − 1 loaded wagons, 54 km/h, notch 2, n = 4, 30, 150.
 //! * `reduced_fidelity`: the same for n = 150.
+//! * `mrac_four_car`: 1 locomotive + 3 loaded wagons, 90 km/h, AC motors, per-axle MRAC (the
+//!   default control), at a constant μ = 0.2 and on chapter 5's distance profile
+//!   (case `ch5.4.2-ac`).
 //!
 //! Before the timings, `main` prints each scenario's solver statistics (steps, LU
 //! factorizations, states) from one run, so BENCHMARKS.md can put work beside time.
@@ -17,17 +20,30 @@ use ptc_brake::engine::scenario::{Fidelity, SolverKind};
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::{predict, Budget, Scenario};
 
-/// The `ch4.5.1-loaded` request, read from the project's copy of the seed file so the bench
-/// runs exactly the validated case.
-fn three_car(solver: SolverKind) -> Scenario {
+/// A request of the project's copy of the seed file, so the bench runs exactly a validated case.
+fn seed_case(id: &str) -> Scenario {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/seed-cases.json");
     let text = std::fs::read_to_string(path).expect("seed cases file");
     let file: serde_json::Value = serde_json::from_str(&text).expect("seed cases JSON");
     let cases = file["cases"].as_array().expect("cases array");
-    let case = cases.iter().find(|c| c["id"] == "ch4.5.1-loaded").expect("case ch4.5.1-loaded");
+    let case = cases.iter().find(|c| c["id"] == id).expect("seed case");
     let req: PredictRequest = serde_json::from_value(case["request"].clone()).expect("request");
-    let mut s = req.into_scenario().expect("valid request");
+    req.into_scenario().expect("valid request")
+}
+
+/// The `ch4.5.1-loaded` case with the given integrator.
+fn three_car(solver: SolverKind) -> Scenario {
+    let mut s = seed_case("ch4.5.1-loaded");
     s.model.solver = solver;
+    s
+}
+
+/// The `ch5.4.2-ac` case (MRAC, AC, 4 cars, 90 km/h), on its distance profile or at constant μ.
+fn mrac_four_car(profile: &str) -> Scenario {
+    let mut s = seed_case("ch5.4.2-ac");
+    if profile == "constant_mu_0.2" {
+        s.adhesion = ptc_brake::engine::adhesion::Adhesion::Constant(0.2);
+    }
     s
 }
 
@@ -69,6 +85,12 @@ fn reduced_fidelity(b: Bencher, vehicles: usize) {
     b.bench(|| run(&s));
 }
 
+#[divan::bench(args = ["constant_mu_0.2", "ch5.4.2_distance_profile"], sample_count = 10, sample_size = 1)]
+fn mrac_four_car_ac(b: Bencher, profile: &str) {
+    let s = mrac_four_car(profile);
+    b.bench(|| run(&s));
+}
+
 /// One run of each scenario, its solver statistics printed as a Markdown table.
 fn print_solver_statistics() {
     let scenarios: Vec<(String, Scenario)> = vec![
@@ -78,6 +100,8 @@ fn print_solver_statistics() {
         ("full_fidelity 30".into(), train(30, Fidelity::Full)),
         ("full_fidelity 150".into(), train(150, Fidelity::Full)),
         ("reduced_fidelity 150".into(), train(150, Fidelity::Reduced)),
+        ("mrac_four_car_ac constant_mu_0.2".into(), mrac_four_car("constant_mu_0.2")),
+        ("mrac_four_car_ac ch5.4.2_distance_profile".into(), mrac_four_car("ch5.4.2_distance_profile")),
     ];
     println!("| scenario | method | states | steps | rejected | rhs evals | jacobians | LU factorizations | stopping distance (m) | wall time, this run (ms) |");
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
