@@ -74,7 +74,7 @@ fn both_arrangements_compared_axle_by_axle() {
         let p = run(&s);
         let c = p.controller.as_ref().unwrap();
         println!(
-            "{arrangement:?}: {:.1} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, axle peaks {:.3?}, tracking {:.4}",
+            "{arrangement:?}: {:.1} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, axle peaks {:.3?}, tracking {:.4?}",
             p.stopping_distance_m.unwrap(),
             p.wheel_lockup,
             p.adhesion_limit_time_s,
@@ -101,7 +101,7 @@ fn pid_baseline_on_the_chapter_5_cases() {
         s.braking.control = Control::Pid(PidParams::default());
         let pid = run(&s);
         println!(
-            "{id}: MRAC {:.1} m creepage {:.4} RMS {:.4} | PID {:.1} m creepage {:.4} RMS {:.4}",
+            "{id}: MRAC {:.1} m creepage {:.4} RMS {:.4?} | PID {:.1} m creepage {:.4} RMS {:.4?}",
             mrac.stopping_distance_m.unwrap(),
             mrac.max_creepage,
             mrac.controller.as_ref().unwrap().tracking_rms,

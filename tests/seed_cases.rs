@@ -148,7 +148,7 @@ fn chapter_5(id: &str, target_m: Option<f64>, max_creepage: f64) {
     let p = run(&scenario(&c["request"]));
     let ctrl = p.controller.clone().expect("MRAC reports its tracking");
     println!(
-        "{id}: {:?} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, couplers {:.0} kN, tracking RMS {:.4} (worst {:.4}), {} steps",
+        "{id}: {:?} m, lock-up {}, at limit {:.3} s, max creepage {:.4}, couplers {:.0} kN, tracking RMS {:.4?} (worst {:.4?}), {} steps",
         p.stopping_distance_m,
         p.wheel_lockup,
         p.adhesion_limit_time_s,
@@ -163,8 +163,9 @@ fn chapter_5(id: &str, target_m: Option<f64>, max_creepage: f64) {
     }
     assert!(!p.wheel_lockup, "{id}: no wheel lock-up");
     assert!(p.max_coupler_force_kn < 1100.0, "{id}: couplers below 1,100 kN");
-    assert!(ctrl.tracking_rms < 0.15, "{id}: y_p tracks y_m, RMS {}", ctrl.tracking_rms);
-    assert!(ctrl.worst_tracking_rms < 0.15, "{id}: every controlled axle tracks");
+    let rms = ctrl.tracking_rms.expect("unsaturated stretches after 10 s to judge tracking on");
+    assert!(rms < 0.15, "{id}: y_p tracks y_m, RMS {rms}");
+    assert!(ctrl.worst_tracking_rms.is_some_and(|w| w < 0.15), "{id}: every controlled axle tracks");
     assert!(p.max_creepage <= max_creepage, "{id}: creepage {} above {max_creepage}", p.max_creepage);
 }
 

@@ -358,7 +358,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 super::scenario::Control::Pid(p) => ("pid", p.arrangement),
                 super::scenario::Control::Notch { .. } => unreachable!("matched above"),
             };
-            let rms = |t: &(f64, f64, f64)| if t.1 > 0.0 { (t.0 / t.1).sqrt() } else { 0.0 };
+            let rms = |t: &(f64, f64, f64)| (t.1 > 0.0).then(|| (t.0 / t.1).sqrt());
             Some(ControllerReport {
                 law: kind.to_string(),
                 arrangement: match arrangement {
@@ -368,8 +368,8 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 .to_string(),
                 measurement: "ideal".to_string(),
                 controllers: rec.first.as_ref().map(|o| o.controllers.len()).unwrap_or(0),
-                tracking_rms: rec.tracking.first().map(rms).unwrap_or(0.0),
-                worst_tracking_rms: rec.tracking.iter().map(rms).fold(0.0, f64::max),
+                tracking_rms: rec.tracking.first().and_then(rms),
+                worst_tracking_rms: rec.tracking.iter().filter_map(rms).reduce(f64::max),
                 saturated_time_s: rec.tracking.first().map(|t| t.2).unwrap_or(0.0),
             })
         }

@@ -95,6 +95,30 @@ pub struct Trace {
     pub phi2: Vec<f64>,
 }
 
+impl Trace {
+    /// Every scalar series, for whoever needs to walk them all (the service's cache weighs
+    /// entries by their size). Keep in step with the fields above.
+    pub fn scalar_series(&self) -> [&[f64]; 15] {
+        [
+            &self.time_s,
+            &self.distance_m,
+            &self.speed_kmh,
+            &self.braking_torque_nm,
+            &self.motor_current_a,
+            &self.excitation_frequency_hz,
+            &self.normalized_creep,
+            &self.max_normalized_creep,
+            &self.mu,
+            &self.creepage,
+            &self.reference_output,
+            &self.reference_input,
+            &self.command,
+            &self.phi1,
+            &self.phi2,
+        ]
+    }
+}
+
 /// How the closed-loop controllers did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ControllerReport {
@@ -107,10 +131,11 @@ pub struct ControllerReport {
     /// Controllers in the consist.
     pub controllers: usize,
     /// RMS of y_p − y_m (PID: y_p − r) of the first controller after t = 10 s where its
-    /// command is not saturated (-).
-    pub tracking_rms: f64,
-    /// The largest such RMS over all controllers (-).
-    pub worst_tracking_rms: f64,
+    /// command is not saturated (-); null when it was saturated all that time (or the stop
+    /// ended before 10 s), so there is nothing to judge.
+    pub tracking_rms: Option<f64>,
+    /// The largest such RMS over all controllers (-); null as above.
+    pub worst_tracking_rms: Option<f64>,
     /// Time the first controller's command spent saturated after t = 10 s (s).
     pub saturated_time_s: f64,
 }

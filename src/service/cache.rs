@@ -110,18 +110,7 @@ pub fn approx_bytes(p: &Prediction) -> u64 {
     let couplers =
         p.coupler_envelope.len() as u64 * std::mem::size_of::<crate::engine::prediction::CouplerPeak>() as u64;
     let trace = p.trace.as_ref().map_or(0, |t| {
-        let series = [
-            &t.time_s,
-            &t.distance_m,
-            &t.speed_kmh,
-            &t.braking_torque_nm,
-            &t.motor_current_a,
-            &t.excitation_frequency_hz,
-            &t.normalized_creep,
-            &t.max_normalized_creep,
-            &t.mu,
-        ];
-        let scalars: u64 = series.iter().map(|v| v.len() as u64 * f).sum();
+        let scalars: u64 = t.scalar_series().iter().map(|v| v.len() as u64 * f).sum();
         let forces: u64 = t.coupler_force_kn.iter().map(|v| v.len() as u64 * f + 24).sum();
         scalars + forces
     });
