@@ -7,6 +7,7 @@ use crate::engine::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use crate::engine::contact::ContactGeometry;
 use crate::engine::control::{Arrangement, DesiredOutput, MracParams, PidParams};
 use crate::engine::coupler::{CouplerLaw, CouplerParams};
+use crate::engine::disturbance::{Disturbance, Target};
 use crate::engine::resistance::ResistanceForm;
 use crate::engine::scenario::{Braking, Control, Fidelity, ModelOptions, OutputOptions, Scenario, SolverKind};
 use crate::engine::track::{Curve, Track};
@@ -478,6 +479,36 @@ pub enum SolverSpec {
     ExplicitReference,
 }
 
+/// What a robustness disturbance scales (chapter 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceTargetSpec {
+    /// Coupler stiffness and damping together.
+    CouplerStiffnessAndDamping,
+    /// Primary suspension stiffness and damping.
+    PrimarySuspension,
+    /// The creepage the wheel–rail contact sees.
+    LongitudinalCreepage,
+    /// The normal load the wheel–rail contact sees.
+    NormalLoad,
+    /// The dynamic-brake torque delivered.
+    BrakingTorque,
+}
+
+/// A square-wave disturbance: factor 1 + amplitude until the first switch time, then the sign
+/// alternates at each switch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// What it scales.
+    pub target: DisturbanceTargetSpec,
+    /// Relative amplitude, 0–0.9 (chapter 6: 0.25 or 0.2).
+    #[schema(minimum = 0, maximum = 0.9)]
+    pub amplitude: f64,
+    /// Switch times (s), strictly increasing, 0–10,000 (chapter 6: 15, 30, 45, 60).
+    pub switch_times_s: Vec<f64>,
+}
+
 /// Model options.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -509,6 +540,8 @@ pub struct ModelSpec {
     pub max_time_s: Option<f64>,
     /// Integrate an energy audit (default false).
     pub energy_audit: Option<bool>,
+    /// Square-wave plant disturbances for robustness studies (default none).
+    pub disturbances: Option<Vec<DisturbanceSpec>>,
 }
 
 /// Output options.
@@ -586,6 +619,42 @@ fn table(
         out.push((x, mu));
     }
     Ok(Table { rows: out, interpolation: interp })
+}
+
+fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Disturbance>, RequestError> {
+    if specs.len() > 16 {
+        return Err(err("model.disturbances", format!("at most 16, got {}", specs.len())));
+    }
+    specs
+        .into_iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let path = format!("model.disturbances[{i}]");
+            let amplitude = bounded(&format!("{path}.amplitude"), d.amplitude, 0.0, 0.9)?;
+            if d.switch_times_s.len() > limits.max_table_rows {
+                return Err(err(format!("{path}.switch_times_s"), format!("at most {} times", limits.max_table_rows)));
+            }
+            let mut last = f64::NEG_INFINITY;
+            for (k, &t) in d.switch_times_s.iter().enumerate() {
+                let t = bounded(&format!("{path}.switch_times_s[{k}]"), t, 0.0, 1e4)?;
+                if t <= last {
+                    return Err(err(
+                        format!("{path}.switch_times_s[{k}]"),
+                        format!("must be strictly increasing, {t} follows {last}"),
+                    ));
+                }
+                last = t;
+            }
+            let target = match d.target {
+                DisturbanceTargetSpec::CouplerStiffnessAndDamping => Target::CouplerStiffnessAndDamping,
+                DisturbanceTargetSpec::PrimarySuspension => Target::PrimarySuspension,
+                DisturbanceTargetSpec::LongitudinalCreepage => Target::LongitudinalCreepage,
+                DisturbanceTargetSpec::NormalLoad => Target::NormalLoad,
+                DisturbanceTargetSpec::BrakingTorque => Target::BrakingTorque,
+            };
+            Ok(Disturbance { target, amplitude, switch_times_s: d.switch_times_s })
+        })
+        .collect()
 }
 
 macro_rules! override_field {
@@ -886,6 +955,7 @@ impl PredictRequest {
             )?,
             max_time_s: bounded("model.max_time_s", m.max_time_s.unwrap_or(d.max_time_s), 10.0, 7_200.0)?,
             energy_audit: m.energy_audit.unwrap_or(false),
+            disturbances: disturbances(m.disturbances.unwrap_or_default(), limits)?,
         };
 
         // Output.

@@ -19,6 +19,7 @@ pub mod brakes;
 pub mod contact;
 pub mod control;
 pub mod coupler;
+pub mod disturbance;
 pub mod model;
 pub mod predict;
 pub mod prediction;

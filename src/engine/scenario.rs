@@ -6,6 +6,7 @@ use super::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use super::contact::ContactGeometry;
 use super::control::{MracParams, PidParams};
 use super::coupler::CouplerParams;
+use super::disturbance::Disturbance;
 use super::resistance::ResistanceForm;
 use super::track::Track;
 use super::vehicle::VehicleParams;
@@ -104,6 +105,8 @@ pub struct ModelOptions {
     pub max_time_s: f64,
     /// Integrate work and energy terms for an energy audit (costs time; off by default).
     pub energy_audit: bool,
+    /// Square-wave plant disturbances (chapter 6 robustness study); none by default.
+    pub disturbances: Vec<Disturbance>,
 }
 
 impl Default for ModelOptions {
@@ -121,6 +124,7 @@ impl Default for ModelOptions {
             max_distance_m: 30_000.0,
             max_time_s: 1_800.0,
             energy_audit: false,
+            disturbances: Vec::new(),
         }
     }
 }

@@ -14,6 +14,7 @@ use crate::engine::contact::{creep_force, CreepForce, Ellipse};
 use crate::engine::control::mrac::{var, MracParams};
 use crate::engine::control::{Arrangement, PidParams};
 use crate::engine::coupler::CouplerParams;
+use crate::engine::disturbance::{self, Target};
 use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
@@ -238,6 +239,7 @@ impl FullModel {
         }
         let mut breakpoints: Vec<f64> = s.braking.application.breakpoints().to_vec();
         breakpoints.extend(s.adhesion.time_breakpoints());
+        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
         let level = s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty();
         Self {
             cars,
@@ -264,6 +266,11 @@ impl FullModel {
         self.scenario.model.low_speed_mps
     }
 
+    /// Disturbance factor on a parameter group at time t (1 without disturbances).
+    fn dist(&self, target: Target, t: f64) -> f64 {
+        disturbance::factor(&self.scenario.model.disturbances, target, t)
+    }
+
     /// Torque the motor can give at spin ω (N·m, opposing rotation) and its dτ/dω.
     fn available_torque(&self, omega: f64, r0: f64) -> (f64, f64) {
         let b = &self.scenario.braking;
@@ -283,7 +290,8 @@ impl FullModel {
         let k = p.axles_per_bogie;
         let (b, j) = (q / k, q % k);
         let lam = p.axle_lever_m(j);
-        let (kzp, czp) = (2.0 * p.primary_stiffness_z_n_per_m, 2.0 * p.primary_damping_z_ns_per_m);
+        let fp = self.dist(Target::PrimarySuspension, t);
+        let (kzp, czp) = (2.0 * fp * p.primary_stiffness_z_n_per_m, 2.0 * fp * p.primary_damping_z_ns_per_m);
         let cols = [
             np + c.u_off + xw(q),
             np + c.u_off + c.om(q),
@@ -298,9 +306,12 @@ impl FullModel {
         let (v, om) = (y[cols[0]], y[cols[1]]);
         let track_x = c.x0_m + p.wheelset_offset_m(q) + y[cols[2]];
         let mu = self.adhesion.at(t, track_x, v);
+        // Chapter-6 disturbances of what the contact sees: creepage and normal load.
+        let (fx, fn_) = (self.dist(Target::LongitudinalCreepage, t), self.dist(Target::NormalLoad, t));
         let (xi, dxi_v, dxi_w) = self.creepage(v, om, p.wheel_radius_m);
-        let cf = creep_force(&self.ellipse, xi, 0.5 * n_axle, mu.mu);
-        let dr = [kzp, kzp * lam, czp, czp * lam];
+        let (xi, dxi_v, dxi_w) = (fx * xi, fx * dxi_v, fx * dxi_w);
+        let cf = creep_force(&self.ellipse, xi, 0.5 * fn_ * n_axle, mu.mu);
+        let dr = [fn_ * kzp, fn_ * kzp * lam, fn_ * czp, fn_ * czp * lam];
         let (fl, nl) = (0.5 * cf.d_force_d_load, 0.5 * cf.d_norm_d_load);
         let d_force = [
             cf.d_force_d_creepage * dxi_v + cf.d_force_d_mu * mu.d_speed,
@@ -484,8 +495,9 @@ impl FullModel {
                 (p.bogie_half_spacing_m, p.secondary_height_m, p.bogie_secondary_height_m, p.primary_height_m);
             let (kxs, cxs) = (2.0 * p.secondary_stiffness_x_n_per_m, 2.0 * p.secondary_damping_x_ns_per_m);
             let (kzs, czs) = (2.0 * p.secondary_stiffness_z_n_per_m, 2.0 * p.secondary_damping_z_ns_per_m);
-            let (kxp, cxp) = (2.0 * p.primary_stiffness_x_n_per_m, 2.0 * p.primary_damping_x_ns_per_m);
-            let (kzp, czp) = (2.0 * p.primary_stiffness_z_n_per_m, 2.0 * p.primary_damping_z_ns_per_m);
+            let fp = self.dist(Target::PrimarySuspension, t);
+            let (kxp, cxp) = (2.0 * fp * p.primary_stiffness_x_n_per_m, 2.0 * fp * p.primary_damping_x_ns_per_m);
+            let (kzp, czp) = (2.0 * fp * p.primary_stiffness_z_n_per_m, 2.0 * fp * p.primary_damping_z_ns_per_m);
             let k = p.axles_per_bogie;
             for b in 0..2 {
                 let s = if b == 0 { 1.0 } else { -1.0 };
@@ -554,9 +566,11 @@ impl FullModel {
                     // Brake torques on the spin equation.
                     let (tab, dtab_w, dtab_v) = self.air_torque(v, om, r0);
                     let om_col = np + c.u_off + c.om(q);
+                    let ftq = self.dist(Target::BrakingTorque, t);
                     let tdb = match (p.kind, c.ctrl[q], self.scenario.braking.control.notch_fraction()) {
                         (VehicleKind::Locomotive, Some(k), _) => {
                             let (avail, davail) = self.available_torque(om, r0);
+                            let (avail, davail) = (ftq * avail, ftq * davail);
                             let out = &ctrl_out[k];
                             let mut partials = [(0usize, 0.0); 12];
                             partials[0] = (om_col, out.u_sat * davail + dtab_w);
@@ -569,6 +583,7 @@ impl FullModel {
                         }
                         (VehicleKind::Locomotive, None, Some(p_notch)) => {
                             let (avail, davail) = self.available_torque(om, r0);
+                            let (avail, davail) = (ftq * avail, ftq * davail);
                             let cmd = self.scenario.braking.application.factor(t) * p_notch;
                             sink.apply(
                                 &[(omr, -1.0 / iw)],
@@ -630,7 +645,16 @@ impl FullModel {
                 let un = |j: usize| np + d_car.u_off + j;
                 let d = pos(XC) - y[pn(XC)];
                 let dd = vel(XC) - y[un(XC)];
-                let cp = self.coupler.force(d, dd);
+                let mut cp = self.coupler.force(d, dd);
+                let fc = self.dist(Target::CouplerStiffnessAndDamping, t);
+                if fc != 1.0 {
+                    // Stiffness and damping scale together, so the force and its partials do.
+                    cp.force_n *= fc;
+                    cp.d_disp *= fc;
+                    cp.d_rate *= fc;
+                    cp.damper_power_w *= fc;
+                    cp.elastic_energy_j *= fc;
+                }
                 let dp = &d_car.p;
                 sink.apply(
                     &[
@@ -957,6 +981,17 @@ mod tests {
         };
         s.model.coupler.law = CouplerLaw::Slack { slack_m: 0.03 };
         s.model.energy_audit = true;
+        // Every chapter-6 disturbance, flipped at 2 s, so the Jacobian is checked scaled.
+        s.model.disturbances = [
+            Target::CouplerStiffnessAndDamping,
+            Target::PrimarySuspension,
+            Target::LongitudinalCreepage,
+            Target::NormalLoad,
+            Target::BrakingTorque,
+        ]
+        .into_iter()
+        .map(|target| crate::engine::disturbance::Disturbance { target, amplitude: 0.2, switch_times_s: vec![2.0] })
+        .collect();
         s
     }
 

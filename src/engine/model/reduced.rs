@@ -12,6 +12,7 @@ use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::control::MracParams;
 use crate::engine::coupler::CouplerParams;
+use crate::engine::disturbance::{self, Target};
 use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
@@ -73,6 +74,7 @@ impl ReducedModel {
         let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();
         let mut breakpoints = s.braking.application.breakpoints().to_vec();
         breakpoints.extend(s.adhesion.time_breakpoints());
+        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
         Self {
             ctrl_of,
             n_ctrl,
@@ -142,12 +144,19 @@ impl ReducedModel {
             let r0 = p.wheel_radius_m;
             let nax = p.axles();
             let ad = self.adhesion.at(t, self.x0[i] + x, v);
-            let cap = ad.mu * self.n0[i];
+            // Of the chapter-6 disturbances the reduced model has counterparts for the normal
+            // load (the adhesion cap), the braking torque and the couplers; creepage and primary
+            // suspension have no state here.
+            let ds = &self.scenario.model.disturbances;
+            let f_n = disturbance::factor(ds, Target::NormalLoad, t);
+            let f_tq = disturbance::factor(ds, Target::BrakingTorque, t);
+            let cap = ad.mu * self.n0[i] * f_n;
             let (air_t, dair) = self.air(v);
             // Dynamic brake per axle as a force at the rail (N) with partials in v, x and y_m.
             let (mut dyn_f, mut dyn_dv, mut dyn_dx, mut dyn_dym) = (0.0, 0.0, 0.0, 0.0);
             if p.kind == VehicleKind::Locomotive {
                 let (avail, davail) = self.available(v, r0);
+                let (avail, davail) = (f_tq * avail, f_tq * davail);
                 match (self.ctrl_of[i], &self.mrac) {
                     (Some(k), Some(mp)) => {
                         let (ym, ymd) = (y[n + k], y[np + n + k]);
@@ -166,8 +175,9 @@ impl ReducedModel {
                         let (f, d_want, d_motor) = smin(want, avail / r0, eps);
                         dyn_f = f;
                         dyn_dym = d_want * dw_t * cap;
-                        dyn_dv = d_want * dw_t * (ym * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
-                        dyn_dx = d_want * dw_t * ym * self.n0[i] * ad.d_position;
+                        dyn_dv =
+                            d_want * dw_t * (ym * f_n * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
+                        dyn_dx = d_want * dw_t * ym * f_n * self.n0[i] * ad.d_position;
                     }
                     _ => {
                         let cmd = app * self.scenario.braking.control.notch_fraction().unwrap_or(0.0);
@@ -182,7 +192,7 @@ impl ReducedModel {
                 (demand, dyn_dv + dair / r0, dyn_dx, dyn_dym)
             } else {
                 let sg = demand.signum();
-                (cap * sg, self.n0[i] * ad.d_speed * sg, self.n0[i] * ad.d_position * sg, 0.0)
+                (cap * sg, f_n * self.n0[i] * ad.d_speed * sg, f_n * self.n0[i] * ad.d_position * sg, 0.0)
             };
             let (frr, dfrr) = self.rolling.force(self.w_ws_t[i], v, self.eps);
             let fd = self.drag[i] * v * v.abs();
@@ -199,7 +209,11 @@ impl ReducedModel {
                 sink.apply(&[(i, -1.0 / m)], f, &[(i, df)]);
             }
             if i + 1 < n {
-                let cp = self.coupler.force(x - y[i + 1], v - y[np + i + 1]);
+                let mut cp = self.coupler.force(x - y[i + 1], v - y[np + i + 1]);
+                let fc = disturbance::factor(ds, Target::CouplerStiffnessAndDamping, t);
+                cp.force_n *= fc;
+                cp.d_disp *= fc;
+                cp.d_rate *= fc;
                 sink.apply(
                     &[(i, -1.0 / m), (i + 1, 1.0 / self.m_eff[i + 1])],
                     cp.force_n,
