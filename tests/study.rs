@@ -1,5 +1,6 @@
-//! `study seed` end to end: runs the chapter-4 cases of the project's copy of the seed file
-//! into a fresh temporary directory and checks every promised file is there and non-empty.
+//! `study seed` end to end: runs the chapter-4 and chapter-5 cases of the project's copy of
+//! the seed file and the control comparison into a fresh temporary directory and checks every
+//! promised file is there and non-empty.
 
 use std::path::PathBuf;
 
@@ -23,12 +24,14 @@ fn study_seed_writes_tables_traces_and_figures() {
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "svg"))
         .collect();
-    assert!(svgs.len() >= 8, "expected the chapter-4 figures, got {svgs:?}");
+    assert!(svgs.len() >= 13, "expected the chapter-4 and chapter-5 figures, got {svgs:?}");
     for svg in &svgs {
         let text = std::fs::read_to_string(svg).unwrap();
         assert!(text.starts_with("<svg") && text.contains("<text"), "{} has no labels", svg.display());
     }
-    for id in ["ch4.3-slack", "ch4.5.1-loaded", "ch4.5.3-speeds", "ch4.5.5-mu0.4-all-notches"] {
+    for id in
+        ["ch4.3-slack", "ch4.5.1-loaded", "ch4.5.3-speeds", "ch4.5.5-mu0.4-all-notches", "ch5.4.1-dc", "ch5.4.2-ac"]
+    {
         let trace = std::fs::read_to_string(out.join(format!("trace_{id}.csv"))).unwrap();
         assert!(trace.lines().count() > 10, "trace of {id} is nearly empty");
     }
@@ -36,7 +39,11 @@ fn study_seed_writes_tables_traces_and_figures() {
     // Every chapter-4 case has a row in checks.csv, and none failed to evaluate.
     let checks = std::fs::read_to_string(out.join("checks.csv")).unwrap();
     assert_eq!(checks.lines().filter(|l| l.starts_with("ch4")).count(), 11);
+    assert_eq!(checks.lines().filter(|l| l.starts_with("ch5")).count(), 4);
     assert!(!checks.contains("not evaluated"), "{checks}");
+    // The chapter-5 traces carry the controller's signals.
+    let trace = std::fs::read_to_string(out.join("trace_ch5.4.1-dc.csv")).unwrap();
+    assert!(trace.lines().next().unwrap().contains("reference_output"));
 
     std::fs::remove_dir_all(&out).unwrap();
 }

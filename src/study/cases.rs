@@ -2,8 +2,8 @@
 //!
 //! Requests are kept as JSON values until they are run, so that each one goes through
 //! [`crate::api::PredictRequest`] exactly as a client request would (unknown fields rejected).
-//! The `check` texts are prose; [`parse_check`] recognises the forms the chapter-4 cases use
-//! and leaves anything else as [`Check::Unrecognised`], which is reported, never guessed at.
+//! The `check` texts are prose; [`parse_check`] recognises the forms the chapter-4 and
+//! chapter-5 cases use and leaves anything else as [`Check::Unrecognised`], which is reported, never guessed at.
 
 use serde::Deserialize;
 use serde_json::Value;
@@ -45,9 +45,14 @@ pub struct Case {
 }
 
 impl Case {
-    /// Whether the case belongs to chapter 4 (fixed-notch control, what this version runs).
+    /// Whether the case belongs to chapter 4 (fixed-notch control).
     pub fn is_chapter_4(&self) -> bool {
         self.id.starts_with("ch4")
+    }
+
+    /// Whether the case belongs to chapter 5 (MRAC on the dynamic brakes).
+    pub fn is_chapter_5(&self) -> bool {
+        self.id.starts_with("ch5")
     }
 
     /// The runs of the case, in order, each with a short role name: `request`, then
@@ -117,6 +122,27 @@ pub enum Check {
         /// Tolerance (-).
         tolerance: f64,
     },
+    /// `no wheel lock-up` / `no lock-up`, as one clause of a compound check.
+    NoLockup,
+    /// `couplers below X kN`: the largest coupler force magnitude is below X.
+    CouplersBelow {
+        /// Bound (kN).
+        max_kn: f64,
+    },
+    /// `... y_p tracks y_m with RMS error below X` / `the RMS of y_p - y_m ... is below X`:
+    /// the engine's `controller.tracking_rms` (first controller, after t = 10 s, command not
+    /// saturated, the same definition as the check's) is below X.
+    TrackingRmsBelow {
+        /// Bound on the RMS of y_p − y_m (-).
+        max_rms: f64,
+    },
+    /// Clauses separated by `;`, every one of which must hold.
+    All(Vec<Check>),
+    /// `as CASE`: the check of another case of the file.
+    SameAs {
+        /// The other case's identifier.
+        case_id: String,
+    },
     /// `report only: ...`: nothing to pass or fail.
     ReportOnly,
     /// A check text the study does not know how to evaluate.
@@ -151,8 +177,49 @@ fn numbers_after(text: &str, marker: &str) -> Option<Vec<f64>> {
     text.find(marker).map(|i| numbers(&text[i + marker.len()..]))
 }
 
-/// Recognises the check forms of the chapter-4 cases. Matching is on the distinctive phrase
-/// of each form, then the numbers after it, so trailing commentary is ignored.
+/// The first number after `marker` in `text`.
+fn first_number_after(text: &str, marker: &str) -> Option<f64> {
+    numbers_after(text, marker).and_then(|n| n.first().copied())
+}
+
+/// One clause of a compound (`;`-separated) check, in lower case.
+fn parse_clause(clause: &str) -> Check {
+    let c = clause.trim();
+    if c == "no wheel lock-up" || c == "no lock-up" || c.starts_with("no wheel lock-up (") {
+        return Check::NoLockup;
+    }
+    if c.starts_with("couplers below") && c.contains("kn") {
+        return first_number_after(c, "couplers below")
+            .map_or(Check::Unrecognised, |max_kn| Check::CouplersBelow { max_kn });
+    }
+    let names_tracking = c.contains("y_p") && c.contains("y_m") && c.contains("rms");
+    if names_tracking {
+        // "... with RMS error below 0.15. An independent ..." or "... is below 0.15": the
+        // first number after "below" is the bound (the `t = 10 s` before it is part of the
+        // definition the engine's tracking RMS uses).
+        return first_number_after(c, "below")
+            .map_or(Check::Unrecognised, |max_rms| Check::TrackingRmsBelow { max_rms });
+    }
+    parse_within_percent(c)
+}
+
+/// `QUANTITY within PCT% of TARGET`, QUANTITY a bare field name.
+fn parse_within_percent(lower: &str) -> Check {
+    if let Some(i) = lower.find(" within ") {
+        let quantity = lower[..i].trim();
+        let is_field = !quantity.is_empty() && quantity.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if let (true, Some(n)) = (is_field, numbers_after(lower, " within ")) {
+            if let ([percent, target, ..], true) = (&n[..], lower.contains('%')) {
+                return Check::WithinPercent { quantity: quantity.to_string(), percent: *percent, target: *target };
+            }
+        }
+    }
+    Check::Unrecognised
+}
+
+/// Recognises the check forms of the chapter-4 and chapter-5 cases. Matching is on the
+/// distinctive phrase of each form, then the numbers after it, so trailing commentary is
+/// ignored. A text of `;`-separated clauses is [`Check::All`] when every clause is recognised.
 pub fn parse_check(text: &str) -> Check {
     let t = text.trim();
     let lower = t.to_ascii_lowercase();
@@ -192,16 +259,22 @@ pub fn parse_check(text: &str) -> Check {
         }
         return Check::Unrecognised;
     }
-    if let Some(i) = lower.find(" within ") {
-        let quantity = lower[..i].trim();
-        let is_field = !quantity.is_empty() && quantity.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-        if let (true, Some(n)) = (is_field, numbers_after(&lower, " within ")) {
-            if let ([percent, target, ..], true) = (&n[..], lower.contains('%')) {
-                return Check::WithinPercent { quantity: quantity.to_string(), percent: *percent, target: *target };
-            }
+    if let Some(case_id) = lower.strip_prefix("as ") {
+        let case_id = case_id.trim();
+        // The identifier is the whole rest, in the file's spelling (ids are lower case).
+        if !case_id.is_empty() && !case_id.contains(char::is_whitespace) {
+            return Check::SameAs { case_id: case_id.to_string() };
         }
+        return Check::Unrecognised;
     }
-    Check::Unrecognised
+    if lower.contains(';') {
+        let clauses: Vec<Check> = lower.split(';').map(parse_clause).collect();
+        if clauses.contains(&Check::Unrecognised) {
+            return Check::Unrecognised;
+        }
+        return Check::All(clauses);
+    }
+    parse_within_percent(&lower)
 }
 
 #[cfg(test)]
@@ -246,6 +319,41 @@ mod tests {
             Check::MeanLocoAxlePeakCreep { target: 0.78, tolerance: 0.05 }
         );
         assert_eq!(parse_check("report only: a rigid-train calculation gives about 165 m"), Check::ReportOnly);
+    }
+
+    #[test]
+    fn parses_the_chapter_5_compound_checks() {
+        let distance = "stopping_distance_m within 10% of 1371; no wheel lock-up (spec/api.md definition); couplers \
+             below 1100 kN; over the stretches after t = 10 s where the command is not saturated, the controlled \
+             axle's y_p tracks y_m with RMS error below 0.15. An independent implementation of the specified \
+             controller (ideal measurement of y_p) stops in about 1315 m (DC) and 1320 m (AC), with RMS 0.07";
+        assert_eq!(
+            parse_check(distance),
+            Check::All(vec![
+                Check::WithinPercent { quantity: "stopping_distance_m".into(), percent: 10.0, target: 1371.0 },
+                Check::NoLockup,
+                Check::CouplersBelow { max_kn: 1100.0 },
+                Check::TrackingRmsBelow { max_rms: 0.15 },
+            ])
+        );
+        let time = "no wheel lock-up; after t = 10 s, where the command is not saturated, the RMS of y_p - y_m on \
+             the controlled axle is below 0.15; couplers below 1100 kN";
+        assert_eq!(
+            parse_check(time),
+            Check::All(vec![
+                Check::NoLockup,
+                Check::TrackingRmsBelow { max_rms: 0.15 },
+                Check::CouplersBelow { max_kn: 1100.0 }
+            ])
+        );
+        assert_eq!(parse_check("as ch5.4.1-dc"), Check::SameAs { case_id: "ch5.4.1-dc".into() });
+    }
+
+    #[test]
+    fn a_compound_with_an_unknown_clause_is_not_guessed() {
+        assert_eq!(parse_check("no wheel lock-up; the driver is happy"), Check::Unrecognised);
+        assert_eq!(parse_check("couplers below strong; no lock-up"), Check::Unrecognised);
+        assert_eq!(parse_check("as the other one"), Check::Unrecognised);
     }
 
     #[test]

@@ -161,12 +161,26 @@ fn varying_labels(requests: &[&Value]) -> Vec<String> {
         .collect()
 }
 
-/// Runs one request as given, or (`traced`) with a trace at [`TRACE_RTOL`].
-fn run_request(request: &Value, traced: bool) -> Result<Prediction, String> {
+/// How a request is run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Mode {
+    /// Exactly as given.
+    AsGiven,
+    /// With a [`TRACE_INTERVAL_S`] trace at [`TRACE_RTOL`] (chapter 4, see the module notes).
+    TracedTight,
+    /// With a [`TRACE_INTERVAL_S`] trace at the request's own tolerance. Trace samples are step
+    /// ends (the solver lands on them), so they need no tighter tolerance (chapter 5).
+    Traced,
+}
+
+/// Runs one request in the given mode.
+pub(super) fn run_request(request: &Value, mode: Mode) -> Result<Prediction, String> {
     let mut req: PredictRequest =
         serde_json::from_value(request.clone()).map_err(|e| format!("malformed request: {e}"))?;
-    if traced {
+    if mode != Mode::AsGiven {
         req.output = Some(OutputSpec { trace: Some(true), trace_interval_s: Some(TRACE_INTERVAL_S) });
+    }
+    if mode == Mode::TracedTight {
         req.model.get_or_insert_with(Default::default).rtol = Some(TRACE_RTOL);
     }
     let scenario = req.into_scenario().map_err(|e| format!("invalid request: {e}"))?;
@@ -174,6 +188,7 @@ fn run_request(request: &Value, traced: bool) -> Result<Prediction, String> {
 }
 
 fn run_case(case: &Case) -> Vec<Run> {
+    let trace_mode = if case.is_chapter_4() { Mode::TracedTight } else { Mode::Traced };
     let runs = case.runs();
     let labels = varying_labels(&runs.iter().map(|(_, r)| r).collect::<Vec<_>>());
     runs.into_iter()
@@ -182,8 +197,8 @@ fn run_case(case: &Case) -> Vec<Run> {
             case_id: case.id.clone(),
             role,
             varies,
-            outcome: run_request(&request, false),
-            traced: run_request(&request, true),
+            outcome: run_request(&request, Mode::AsGiven),
+            traced: run_request(&request, trace_mode),
         })
         .collect()
 }
@@ -207,7 +222,7 @@ fn format_reported(v: Option<&Value>) -> String {
     }
 }
 
-fn yes_no(b: bool) -> &'static str {
+pub(super) fn yes_no(b: bool) -> &'static str {
     if b {
         "yes"
     } else {
@@ -326,6 +341,52 @@ fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict), String> {
             let ok = (mean - target).abs() <= *tolerance && !p.wheel_lockup;
             Ok((format!("axle peaks {axles}; mean {mean:.3}; lock-up {}", yes_no(p.wheel_lockup)), verdict(ok)))
         }
+        Check::NoLockup => {
+            let p = prediction(first)?;
+            Ok((
+                format!(
+                    "lock-up {} (max creepage {:.4}, {:.3} s at the adhesion limit)",
+                    yes_no(p.wheel_lockup),
+                    p.max_creepage,
+                    p.adhesion_limit_time_s
+                ),
+                verdict(!p.wheel_lockup),
+            ))
+        }
+        Check::CouplersBelow { max_kn } => {
+            let p = prediction(first)?;
+            Ok((
+                format!("max coupler force {:.1} kN", p.max_coupler_force_kn),
+                verdict(p.max_coupler_force_kn < *max_kn),
+            ))
+        }
+        Check::TrackingRmsBelow { max_rms } => {
+            let p = prediction(first)?;
+            let c = p.controller.as_ref().ok_or("the run has no closed-loop controller report")?;
+            Ok((
+                format!(
+                    "tracking RMS {:.4} (worst axle {:.4}; command saturated {:.1} s after 10 s)",
+                    c.tracking_rms, c.worst_tracking_rms, c.saturated_time_s
+                ),
+                verdict(c.tracking_rms < *max_rms),
+            ))
+        }
+        Check::All(clauses) => {
+            let mut computed = Vec::new();
+            let mut overall = Verdict::Pass;
+            for clause in clauses {
+                let (text, v) = evaluate(clause, runs)?;
+                computed.push(text);
+                overall = match (overall, v) {
+                    (Verdict::NotEvaluated(why), _) | (_, Verdict::NotEvaluated(why)) => Verdict::NotEvaluated(why),
+                    (Verdict::Fail, _) | (_, Verdict::Fail) => Verdict::Fail,
+                    (Verdict::ReportOnly, _) | (_, Verdict::ReportOnly) => Verdict::ReportOnly,
+                    (Verdict::Pass, Verdict::Pass) => Verdict::Pass,
+                };
+            }
+            Ok((computed.join("; "), overall))
+        }
+        Check::SameAs { case_id } => Err(format!("refers to {case_id}, which the file does not resolve")),
         Check::ReportOnly => {
             let d = distance_m(first)?;
             Ok((format!("stopping_distance_m = {d:.1}"), Verdict::ReportOnly))
@@ -337,9 +398,21 @@ fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict), String> {
     }
 }
 
-fn check_case(case: &Case, runs: &[Run]) -> CheckOutcome {
+/// The check of a case, with `as OTHER` replaced (once) by the other case's check.
+fn resolved_check(case: &Case, all: &[Case]) -> Check {
+    let check = cases::parse_check(case.check.as_deref().unwrap_or_default());
+    if let Check::SameAs { case_id } = &check {
+        if let Some(text) = all.iter().find(|c| c.id == *case_id).and_then(|c| c.check.as_deref()) {
+            // A reference to a reference is not followed: it stays unresolved.
+            return cases::parse_check(text);
+        }
+    }
+    check
+}
+
+fn check_case(case: &Case, all: &[Case], runs: &[Run]) -> CheckOutcome {
     let text = case.check.clone().unwrap_or_default();
-    let (computed, verdict) = match evaluate(&cases::parse_check(&text), runs) {
+    let (computed, verdict) = match evaluate(&resolved_check(case, all), runs) {
         Ok(x) => x,
         Err(why) => (String::new(), Verdict::NotEvaluated(why)),
     };
@@ -353,7 +426,7 @@ fn check_case(case: &Case, runs: &[Run]) -> CheckOutcome {
 }
 
 /// Quotes a CSV field when it needs it.
-fn csv_field(s: &str) -> String {
+pub(super) fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
@@ -361,25 +434,26 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-fn opt(v: Option<f64>, decimals: usize) -> String {
+pub(super) fn opt(v: Option<f64>, decimals: usize) -> String {
     v.map(|x| format!("{x:.decimals$}")).unwrap_or_default()
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), String> {
+pub(super) fn write_file(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
 fn summary_csv(runs: &[Run]) -> String {
     let mut s = String::from(
         "case,run,varies,stopped,stopping_distance_m,stopping_time_s,max_normalized_creep,wheel_lockup,\
-         max_creepage,adhesion_limit_time_s,max_coupler_force_kn,solver_steps,solver_states,error\n",
+         max_creepage,adhesion_limit_time_s,max_coupler_force_kn,solver_steps,solver_states,tracking_rms,\
+         worst_tracking_rms,controller_saturated_time_s,error\n",
     );
     for r in runs {
         let head = format!("{},{},{}", csv_field(&r.case_id), csv_field(&r.role), csv_field(&r.varies));
         let _ = match &r.outcome {
             Ok(p) => writeln!(
                 s,
-                "{head},{},{},{},{:.4},{},{:.6},{:.3},{:.2},{},{},",
+                "{head},{},{},{},{:.4},{},{:.6},{:.3},{:.2},{},{},{},{},{},",
                 p.stopped,
                 opt(p.stopping_distance_m, 3),
                 opt(p.stopping_time_s, 3),
@@ -390,8 +464,11 @@ fn summary_csv(runs: &[Run]) -> String {
                 p.max_coupler_force_kn,
                 p.solver.steps,
                 p.solver.states,
+                opt(p.controller.as_ref().map(|c| c.tracking_rms), 5),
+                opt(p.controller.as_ref().map(|c| c.worst_tracking_rms), 5),
+                opt(p.controller.as_ref().map(|c| c.saturated_time_s), 2),
             ),
-            Err(e) => writeln!(s, "{head},,,,,,,,,,,{}", csv_field(e)),
+            Err(e) => writeln!(s, "{head},,,,,,,,,,,,,,{}", csv_field(e)),
         };
     }
     s
@@ -414,21 +491,21 @@ fn checks_csv(checks: &[CheckOutcome]) -> String {
 }
 
 /// Escapes a Markdown table cell.
-fn md(s: &str) -> String {
+pub(super) fn md(s: &str) -> String {
     s.replace('|', "\\|")
 }
 
 /// The runs and checks tables in Markdown.
 pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
     let mut s = String::from(
-        "| case | run | varies | stopping distance (m) | stopping time (s) | max normalized creep (-) | lock-up | max coupler force (kN) |\n\
-         |---|---|---|---:|---:|---:|---|---:|\n",
+        "| case | run | varies | stopping distance (m) | stopping time (s) | max normalized creep (-) | lock-up | max coupler force (kN) | tracking RMS (-) |\n\
+         |---|---|---|---:|---:|---:|---|---:|---:|\n",
     );
     for r in runs {
         let _ = match &r.outcome {
             Ok(p) => writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {:.3} | {} | {:.1} |",
+                "| {} | {} | {} | {} | {} | {:.3} | {} | {:.1} | {} |",
                 md(&r.case_id),
                 md(&r.role),
                 md(&r.varies),
@@ -436,10 +513,11 @@ pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
                 opt(p.stopping_time_s, 1),
                 p.max_normalized_creep,
                 yes_no(p.wheel_lockup),
-                p.max_coupler_force_kn
+                p.max_coupler_force_kn,
+                opt(p.controller.as_ref().map(|c| c.tracking_rms), 4),
             ),
             Err(e) => {
-                writeln!(s, "| {} | {} | {} | error: {} | | | | |", md(&r.case_id), md(&r.role), md(&r.varies), md(e))
+                writeln!(s, "| {} | {} | {} | error: {} | | | | | |", md(&r.case_id), md(&r.role), md(&r.varies), md(e))
             }
         };
     }
@@ -458,14 +536,15 @@ pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
 }
 
 /// The traces of a case's runs, one row per sample, coupler columns up to the longest train.
-fn trace_csv(runs: &[&Run]) -> String {
+pub(super) fn trace_csv(runs: &[&Run]) -> String {
     let couplers = runs
         .iter()
         .filter_map(|r| r.traced.as_ref().ok()?.trace.as_ref()?.coupler_force_kn.first().map(Vec::len))
         .max()
         .unwrap_or(0);
     let mut s = String::from(
-        "run,varies,time_s,distance_m,speed_kmh,braking_torque_nm,motor_current_a,normalized_creep,max_normalized_creep,mu",
+        "run,varies,time_s,distance_m,speed_kmh,braking_torque_nm,motor_current_a,excitation_frequency_hz,\
+         normalized_creep,max_normalized_creep,mu,creepage,reference_output,reference_input,command,phi1,phi2",
     );
     for k in 1..=couplers {
         let _ = write!(s, ",coupler_{k}_force_kn");
@@ -477,7 +556,7 @@ fn trace_csv(runs: &[&Run]) -> String {
         for i in 0..tr.time_s.len() {
             let _ = write!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 csv_field(&r.role),
                 csv_field(&r.varies),
                 at(&tr.time_s, i),
@@ -485,9 +564,16 @@ fn trace_csv(runs: &[&Run]) -> String {
                 at(&tr.speed_kmh, i),
                 at(&tr.braking_torque_nm, i),
                 at(&tr.motor_current_a, i),
+                at(&tr.excitation_frequency_hz, i),
                 at(&tr.normalized_creep, i),
                 at(&tr.max_normalized_creep, i),
                 at(&tr.mu, i),
+                at(&tr.creepage, i),
+                at(&tr.reference_output, i),
+                at(&tr.reference_input, i),
+                at(&tr.command, i),
+                at(&tr.phi1, i),
+                at(&tr.phi2, i),
             );
             let row = tr.coupler_force_kn.get(i);
             for k in 0..couplers {
@@ -501,7 +587,7 @@ fn trace_csv(runs: &[&Run]) -> String {
 
 /// What a panel shows.
 #[derive(Clone, Copy, Debug)]
-enum Quantity {
+pub(super) enum Quantity {
     /// Front-of-train distance (m), ending at the computed stopping point.
     Distance,
     /// Mean train speed (km/h), ending at zero at the stopping time.
@@ -518,6 +604,15 @@ enum Quantity {
     Couplers,
     /// The first coupler's force of each run (kN), with its computed peak in the legend.
     FirstCoupler,
+    /// MRAC: the first controlled axle's y_p = F_cr/(μN) against the reference output y_m,
+    /// with μ under that axle (-).
+    CreepTracking,
+    /// DC motor current of the first axle (A).
+    MotorCurrent,
+    /// AC excitation frequency of the first axle (Hz).
+    ExcitationFrequency,
+    /// Braking torque on the first axle, dynamic plus air (kN·m).
+    BrakingTorque,
 }
 
 impl Quantity {
@@ -531,6 +626,10 @@ impl Quantity {
             Quantity::MaxCreep => ("Largest normalized creep force, any axle", "max F_cr / (μN) (-)"),
             Quantity::Couplers => ("Coupler forces (buff < 0 < draft)", "coupler force (kN)"),
             Quantity::FirstCoupler => ("Coupler 1 force (buff < 0 < draft)", "coupler force (kN)"),
+            Quantity::CreepTracking => ("Normalized creep y_p, reference y_m, adhesion μ", "y_p, y_m, μ (-)"),
+            Quantity::MotorCurrent => ("DC motor current, first wheelset", "current (A)"),
+            Quantity::ExcitationFrequency => ("AC excitation frequency, first wheelset", "frequency (Hz)"),
+            Quantity::BrakingTorque => ("Braking torque, first wheelset (dynamic + air)", "torque (kN·m)"),
         }
     }
 }
@@ -548,6 +647,25 @@ const NOTCHES_MU04: [(&str, &str, &str); 3] = [
     ("ch4.5.5-mu0.4-all-notches", "requests[0]", "notch 1"),
     ("ch4.5.5-mu0.4-all-notches", "requests[1]", "notch 2"),
     ("ch4.5.5-mu0.4-all-notches", "requests[2]", "notch 3"),
+];
+
+/// Chapter-5 panels: (a) y_p against y_m with μ, (b) motor current or excitation frequency,
+/// (c) braking torque, (d) coupler forces, (e) distance and speed.
+const CH5_DC_PANELS: [Quantity; 6] = [
+    Quantity::CreepTracking,
+    Quantity::MotorCurrent,
+    Quantity::BrakingTorque,
+    Quantity::Couplers,
+    Quantity::Distance,
+    Quantity::Speed,
+];
+const CH5_AC_PANELS: [Quantity; 6] = [
+    Quantity::CreepTracking,
+    Quantity::ExcitationFrequency,
+    Quantity::BrakingTorque,
+    Quantity::Couplers,
+    Quantity::Distance,
+    Quantity::Speed,
 ];
 
 const FIGURES: &[FigureSpec] = &[
@@ -614,6 +732,34 @@ const FIGURES: &[FigureSpec] = &[
             ("ch4.5.6-eight-cars", "request", "8 cars"),
         ],
         panels: &[Quantity::Distance, Quantity::Speed],
+    },
+    FigureSpec {
+        file: "fig5_4_1_dc_time_profile.svg",
+        caption: "MRAC (per axle), DC motors, μ against time (Figure 5.14 stand-in), 4 cars, 90 km/h \
+                  (mirrors the Section 5.4.1.1 figures, 5.15–5.29 range)",
+        runs: &[("ch5.4.1-dc", "request", "DC, MRAC per axle")],
+        panels: &CH5_DC_PANELS,
+    },
+    FigureSpec {
+        file: "fig5_4_1_ac_time_profile.svg",
+        caption: "MRAC (per axle), AC motors, μ against time (Figure 5.14 stand-in), 4 cars, 90 km/h \
+                  (mirrors the Section 5.4.1.2 figures, 5.15–5.29 range)",
+        runs: &[("ch5.4.1-ac", "request", "AC, MRAC per axle")],
+        panels: &CH5_AC_PANELS,
+    },
+    FigureSpec {
+        file: "fig5_4_2_dc_distance_profile.svg",
+        caption: "MRAC (per axle), DC motors, μ against distance (Figure 5.30 stand-in), 4 cars, 90 km/h \
+                  (mirrors the Section 5.4.2.1 figures, 5.31–5.40 range)",
+        runs: &[("ch5.4.2-dc", "request", "DC, MRAC per axle")],
+        panels: &CH5_DC_PANELS,
+    },
+    FigureSpec {
+        file: "fig5_4_2_ac_distance_profile.svg",
+        caption: "MRAC (per axle), AC motors, μ against distance (Figure 5.30 stand-in), 4 cars, 90 km/h \
+                  (mirrors the Section 5.4.2.2 figures, 5.31–5.40 range)",
+        runs: &[("ch5.4.2-ac", "request", "AC, MRAC per axle")],
+        panels: &CH5_AC_PANELS,
     },
     FigureSpec {
         file: "fig_couplers_8cars.svg",
@@ -683,6 +829,34 @@ fn panel_series(q: Quantity, runs: &[(&Prediction, &str)]) -> Vec<Series> {
                 out.push(Series { label, x: t.time_s, y });
             }
         }
+        Quantity::CreepTracking => {
+            let several = runs.len() > 1;
+            for (p, label) in runs {
+                let t = tr(p);
+                let name = |what: &str| if several { format!("{label}: {what}") } else { what.to_string() };
+                out.push(Series { label: name("y_p (first wheelset)"), x: t.time_s.clone(), y: t.normalized_creep });
+                if !t.reference_output.is_empty() {
+                    out.push(Series {
+                        label: name("y_m (reference model)"),
+                        x: t.time_s.clone(),
+                        y: t.reference_output,
+                    });
+                }
+                out.push(Series { label: name("μ"), x: t.time_s, y: t.mu });
+            }
+        }
+        Quantity::MotorCurrent | Quantity::ExcitationFrequency | Quantity::BrakingTorque => {
+            for (p, label) in runs {
+                let t = tr(p);
+                let y = match q {
+                    Quantity::MotorCurrent => t.motor_current_a,
+                    Quantity::ExcitationFrequency => t.excitation_frequency_hz,
+                    _ => t.braking_torque_nm.iter().map(|nm| nm / 1000.0).collect(),
+                };
+                let x = t.time_s[..y.len().min(t.time_s.len())].to_vec();
+                out.push(Series { label: label.to_string(), x, y });
+            }
+        }
         Quantity::Couplers => {
             if let Some((p, _)) = runs.first() {
                 let t = tr(p);
@@ -695,6 +869,28 @@ fn panel_series(q: Quantity, runs: &[(&Prediction, &str)]) -> Vec<Series> {
         }
     }
     out
+}
+
+/// Writes one figure of `panels` over the `selected` traced predictions (legend labels).
+pub(super) fn write_figure(
+    path: &Path,
+    caption: &str,
+    selected: &[(&Prediction, &str)],
+    panels: &[Quantity],
+) -> Result<(), String> {
+    let panels: Vec<Panel> = panels
+        .iter()
+        .map(|&q| {
+            let (title, y_label) = q.axis();
+            Panel {
+                title: title.to_string(),
+                x_label: "time since brake request (s)".to_string(),
+                y_label: y_label.to_string(),
+                series: panel_series(q, selected),
+            }
+        })
+        .collect();
+    plot::write_svg(path, caption, &panels)
 }
 
 fn write_figures(runs: &[Run], out: &Path) -> Result<Vec<PathBuf>, String> {
@@ -712,21 +908,8 @@ fn write_figures(runs: &[Run], out: &Path) -> Result<Vec<PathBuf>, String> {
             eprintln!("skipping {}: no prediction for {}", fig.file, missing.join(", "));
             continue;
         }
-        let panels: Vec<Panel> = fig
-            .panels
-            .iter()
-            .map(|&q| {
-                let (title, y_label) = q.axis();
-                Panel {
-                    title: title.to_string(),
-                    x_label: "time since brake request (s)".to_string(),
-                    y_label: y_label.to_string(),
-                    series: panel_series(q, &selected),
-                }
-            })
-            .collect();
         let path = out.join(fig.file);
-        plot::write_svg(&path, fig.caption, &panels)?;
+        write_figure(&path, fig.caption, &selected, fig.panels)?;
         written.push(path);
     }
     Ok(written)
@@ -737,17 +920,18 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
     let path = cases_path.map(Path::to_path_buf).unwrap_or_else(default_cases_path);
     let file = cases::load(&path)?;
     std::fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
-    let chapter_4: Vec<&Case> = file.cases.iter().filter(|c| c.is_chapter_4()).collect();
-    if chapter_4.is_empty() {
-        return Err(format!("{} has no chapter-4 (ch4*) cases", path.display()));
+    let studied: Vec<&Case> = file.cases.iter().filter(|c| c.is_chapter_4() || c.is_chapter_5()).collect();
+    if studied.is_empty() {
+        return Err(format!("{} has no chapter-4 or chapter-5 (ch4*, ch5*) cases", path.display()));
     }
-    eprintln!("study seed: {} chapter-4 cases from {}", chapter_4.len(), path.display());
+    let n_ch5 = studied.iter().filter(|c| c.is_chapter_5()).count();
+    eprintln!("study seed: {} chapter-4 and {n_ch5} chapter-5 cases from {}", studied.len() - n_ch5, path.display());
 
     let mut runs = Vec::new();
     let mut checks = Vec::new();
-    for case in &chapter_4 {
+    for case in &studied {
         let case_runs = run_case(case);
-        checks.push(check_case(case, &case_runs));
+        checks.push(check_case(case, &file.cases, &case_runs));
         let refs: Vec<&Run> = case_runs.iter().collect();
         write_file(&out.join(format!("trace_{}.csv", case.id)), &trace_csv(&refs))?;
         runs.extend(case_runs);
@@ -761,7 +945,7 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
     println!("{table}");
     println!(
         "wrote summary.csv, checks.csv, summary.md, {} traces and {} figures to {}",
-        chapter_4.len(),
+        studied.len(),
         figures.len(),
         out.display()
     );
