@@ -15,7 +15,7 @@ fn study_seed_writes_tables_traces_and_figures() {
     let cases = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/seed-cases.json");
     ptc_brake::study::seed::run(Some(&cases), &out).unwrap();
 
-    for f in ["summary.csv", "checks.csv", "summary.md"] {
+    for f in ["summary.csv", "checks.csv", "summary.md", "comparison.csv", "comparison.md"] {
         let len = std::fs::metadata(out.join(f)).unwrap().len();
         assert!(len > 0, "{f} is empty");
     }
@@ -24,7 +24,7 @@ fn study_seed_writes_tables_traces_and_figures() {
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "svg"))
         .collect();
-    assert!(svgs.len() >= 13, "expected the chapter-4 and chapter-5 figures, got {svgs:?}");
+    assert!(svgs.len() >= 15, "expected the chapter-4, chapter-5 and comparison figures, got {svgs:?}");
     for svg in &svgs {
         let text = std::fs::read_to_string(svg).unwrap();
         assert!(text.starts_with("<svg") && text.contains("<text"), "{} has no labels", svg.display());
@@ -44,6 +44,11 @@ fn study_seed_writes_tables_traces_and_figures() {
     // The chapter-5 traces carry the controller's signals.
     let trace = std::fs::read_to_string(out.join("trace_ch5.4.1-dc.csv")).unwrap();
     assert!(trace.lines().next().unwrap().contains("reference_output"));
+
+    // The comparison has a row per control and adhesion: two MRAC arrangements, PID (run or
+    // reported as unavailable) and three notches.
+    let comparison = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
+    assert_eq!(comparison.lines().count(), 1 + 2 * 6, "{comparison}");
 
     std::fs::remove_dir_all(&out).unwrap();
 }

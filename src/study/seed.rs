@@ -943,6 +943,10 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
     write_file(&out.join("summary.md"), &table)?;
     let figures = write_figures(&runs, out)?;
     println!("{table}");
+    let comparison = super::compare::run(&file, out);
+    if let Ok(md) = &comparison {
+        println!("Comparison of controls (no dissertation counterpart):\n\n{md}");
+    }
     println!(
         "wrote summary.csv, checks.csv, summary.md, {} traces and {} figures to {}",
         studied.len(),
@@ -957,6 +961,7 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
             let traced = r.traced.as_ref().err().map(|e| format!("{} {} (trace run): {e}", r.case_id, r.role));
             as_given.into_iter().chain(traced)
         })
+        .chain(comparison.err())
         .collect();
     if errors.is_empty() {
         Ok(())
