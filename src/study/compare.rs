@@ -190,7 +190,11 @@ fn plotted(block: &Block) -> Vec<(&Prediction, String)> {
         .filter(|r| notch_of(&r.role).is_none() || notch_of(&r.role) == notch)
         .filter_map(|r| {
             let p = r.traced.as_ref().ok()?;
-            let lock = if p.wheel_lockup { "locks up" } else { "no lock-up" };
+            let lock = format!(
+                "{}, max creepage {:.1} %",
+                if p.wheel_lockup { "locks up" } else { "no lock-up" },
+                100.0 * p.max_creepage
+            );
             let label = match (notch_of(&r.role), block.best_safe_notch) {
                 (Some(_), Some(_)) => format!("{}, best safe ({lock})", r.role),
                 (Some(_), None) => {

@@ -27,6 +27,9 @@ pub struct Panel {
     pub y_label: String,
     /// Curves.
     pub series: Vec<Series>,
+    /// Top of the y axis when the data's own range would leave the legend no room (e.g. a
+    /// normalized creep force that reaches its bound 1); `None`: from the data.
+    pub y_top: Option<f64>,
 }
 
 /// Panel width and height in SVG pixels.
@@ -106,6 +109,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
     // Start distance, speed and time axes at zero, as the dissertation's figures do.
     let x0 = if x0 >= 0.0 { 0.0 } else { x0 };
     let y0 = if y0 >= 0.0 || panel.series.iter().all(|s| s.y.iter().all(|&v| v >= 0.0)) { y0.max(0.0) } else { y0 };
+    let y1 = panel.y_top.map_or(y1, |top| top.max(y1));
     let legend_at = legend_position(panel, (x0, x1), (y0, y1));
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 19))

@@ -616,6 +616,15 @@ pub(super) enum Quantity {
 }
 
 impl Quantity {
+    /// Normalized creep forces are bounded by 1 and sit near it; an axis to 1.35 keeps the
+    /// top of the panel free for the legend.
+    fn y_top(self) -> Option<f64> {
+        match self {
+            Quantity::FirstAxleCreep | Quantity::MaxCreep | Quantity::CreepTracking => Some(1.35),
+            _ => None,
+        }
+    }
+
     fn axis(self) -> (&'static str, &'static str) {
         match self {
             Quantity::Distance => ("Distance travelled", "distance (m)"),
@@ -887,6 +896,7 @@ pub(super) fn write_figure(
                 x_label: "time since brake request (s)".to_string(),
                 y_label: y_label.to_string(),
                 series: panel_series(q, selected),
+                y_top: q.y_top(),
             }
         })
         .collect();
