@@ -31,7 +31,8 @@ enum Command {
 
 #[derive(Subcommand)]
 enum Study {
-    /// Chapter-4 cases of the seed validation file: computed beside reported, CSV and SVG.
+    /// Chapter-4 and chapter-5 cases of the seed validation file, computed beside reported, and
+    /// a comparison of controls: CSV, Markdown and SVG.
     Seed {
         /// Output directory for CSV and SVG files.
         #[arg(long, default_value = "study-out")]

@@ -1,17 +1,23 @@
-//! `ptc-brake study seed`: the chapter-4 cases of the seed validation file.
+//! `ptc-brake study seed`: the chapter-4 and chapter-5 cases of the seed validation file, and
+//! the control comparison of [`super::compare`].
 //!
-//! Every `ch4*` case is run through the public request path (JSON → [`PredictRequest`] →
-//! [`crate::engine::Scenario`] → [`predict`]) exactly as given; the table and the checks use
-//! those predictions. The traces and figures come from a second run of the same request with
-//! a trace and a tighter tolerance ([`TRACE_RTOL`]), because trace samples between implicit
-//! steps are interpolated, and at the default tolerance the interpolated wheel spin gives
-//! spurious normalized-creep swings (see `docs/study.md`). The study prints and writes:
+//! Every `ch4*` and `ch5*` case is run through the public request path (JSON →
+//! [`PredictRequest`] → [`crate::engine::Scenario`] → [`predict()`]) exactly as given; the table
+//! and the checks use those predictions. The traces and figures come from a second run of the
+//! same request with a trace: for chapter 4 at a tighter tolerance ([`TRACE_RTOL`]), kept from
+//! when trace samples between implicit steps were interpolated and the interpolated wheel spin
+//! gave spurious normalized-creep swings; for chapter 5 at the request's own tolerance, since
+//! samples are now step ends (see `docs/study.md`). The study prints and writes:
 //!
-//! * `summary.csv`: one row per run (stopping distance and time, creep, lock-up, couplers);
+//! * `summary.csv`: one row per run (stopping distance and time, creep, lock-up, couplers,
+//!   MRAC tracking);
 //! * `checks.csv`: one row per case, computed beside reported, with the check verdict;
 //! * `summary.md`: both tables in Markdown;
 //! * `trace_<case>.csv`: the traces of every run of a case, one row per sample;
-//! * `fig*.svg`: the chapter-4 figures (distance, speed, creep, coupler force against time).
+//! * `fig*.svg`: the chapter-4 figures (distance, speed, creep, coupler force against time) and
+//!   the chapter-5 ones (y_p against y_m with μ, motor current or excitation frequency, braking
+//!   torque, coupler forces, distance and speed);
+//! * `comparison.*`, `trace_cmp_*.csv`, `fig_cmp_*.svg`: see [`super::compare`].
 
 use super::cases::{self, Case, Check};
 use super::plot::{self, Panel, Series};
