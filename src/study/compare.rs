@@ -152,13 +152,13 @@ fn markdown(blocks: &[Block]) -> String {
         let _ = writeln!(s, "**{}** (base request `{BASE_CASE}`, DC motors)\n", b.adhesion.label);
         s.push_str(
             "| control | stopping distance (m) | stopping time (s) | max normalized creep (-) | max creepage (-) | \
-             at adhesion limit (s) | lock-up | note |\n|---|---:|---:|---:|---:|---:|---|---|\n",
+             at adhesion limit (s) | lock-up | tracking RMS (-) | note |\n|---|---:|---:|---:|---:|---:|---|---:|---|\n",
         );
         for r in &b.runs {
             let _ = match &r.outcome {
                 Ok(p) => writeln!(
                     s,
-                    "| {} | {} | {} | {:.3} | {:.4} | {:.3} | {} | {} |",
+                    "| {} | {} | {} | {:.3} | {:.4} | {:.3} | {} | {} | {} |",
                     seed::md(&r.role),
                     p.stopping_distance_m.map(|d| format!("{d:.1}")).unwrap_or_else(|| "did not stop".into()),
                     seed::opt(p.stopping_time_s, 1),
@@ -166,9 +166,10 @@ fn markdown(blocks: &[Block]) -> String {
                     p.max_creepage,
                     p.adhesion_limit_time_s,
                     seed::yes_no(p.wheel_lockup),
+                    seed::opt(p.controller.as_ref().map(|c| c.tracking_rms), 4),
                     seed::md(&note(b, r)),
                 ),
-                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | |", seed::md(&r.role), seed::md(e)),
+                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | | |", seed::md(&r.role), seed::md(e)),
             };
         }
         let best = match b.best_safe_notch {
