@@ -369,12 +369,15 @@ fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict), String> {
         Check::TrackingRmsBelow { max_rms } => {
             let p = prediction(first)?;
             let c = p.controller.as_ref().ok_or("the run has no closed-loop controller report")?;
+            let rms =
+                c.tracking_rms.ok_or("the command was saturated all the time after 10 s: no tracking to judge")?;
+            let worst = c.worst_tracking_rms.unwrap_or(rms);
             Ok((
                 format!(
-                    "tracking RMS {:.4} (worst axle {:.4}; command saturated {:.1} s after 10 s)",
-                    c.tracking_rms, c.worst_tracking_rms, c.saturated_time_s
+                    "tracking RMS {rms:.4} (worst axle {worst:.4}; command saturated {:.1} s after 10 s)",
+                    c.saturated_time_s
                 ),
-                verdict(c.tracking_rms < *max_rms),
+                verdict(rms < *max_rms),
             ))
         }
         Check::All(clauses) => {
@@ -470,8 +473,8 @@ fn summary_csv(runs: &[Run]) -> String {
                 p.max_coupler_force_kn,
                 p.solver.steps,
                 p.solver.states,
-                opt(p.controller.as_ref().map(|c| c.tracking_rms), 5),
-                opt(p.controller.as_ref().map(|c| c.worst_tracking_rms), 5),
+                opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 5),
+                opt(p.controller.as_ref().and_then(|c| c.worst_tracking_rms), 5),
                 opt(p.controller.as_ref().map(|c| c.saturated_time_s), 2),
             ),
             Err(e) => writeln!(s, "{head},,,,,,,,,,,,,,{}", csv_field(e)),
@@ -520,7 +523,7 @@ pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
                 p.max_normalized_creep,
                 yes_no(p.wheel_lockup),
                 p.max_coupler_force_kn,
-                opt(p.controller.as_ref().map(|c| c.tracking_rms), 4),
+                opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 4),
             ),
             Err(e) => {
                 writeln!(s, "| {} | {} | {} | error: {} | | | | | |", md(&r.case_id), md(&r.role), md(&r.varies), md(e))
