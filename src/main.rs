@@ -54,6 +54,12 @@ enum Study {
         #[arg(long)]
         cases: Option<PathBuf>,
     },
+    /// The N/S_T calibration of chapter 5.3.2 by ramping torque to slip: table and Figures 5.5–5.9.
+    Calibrate {
+        /// Output directory for CSV and SVG files.
+        #[arg(long, default_value = "study-out")]
+        out: PathBuf,
+    },
 }
 
 fn read_input(file: &str) -> Result<String, String> {
@@ -153,6 +159,13 @@ fn main() -> ExitCode {
             print!("{}", openapi_pretty_json());
             ExitCode::SUCCESS
         }
+        Command::Study { which: Study::Calibrate { out } } => match ptc_brake::study::calibrate::run(&out) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Study { which: Study::Seed { out, cases } } => {
             match ptc_brake::study::seed::run(cases.as_deref(), &out) {
                 Ok(()) => ExitCode::SUCCESS,

@@ -1,12 +1,13 @@
 //! Runs a scenario to standstill and turns the trajectory into a [`Prediction`].
 
+use super::control::Arrangement;
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
 use super::model::{Observation, TrainModel, WorkTerms};
 use super::prediction::{
     ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace,
 };
-use super::scenario::{Fidelity, Scenario, SolverKind};
+use super::scenario::{Control, Fidelity, Scenario, SolverKind};
 use super::solver::{explicit, rosenbrock, Flow, Settings, SolveError, Stats, StepView};
 use std::time::{Duration, Instant};
 
@@ -350,30 +351,25 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         _ => None,
     };
     let trace = rec.trace.take().map(|t| t.2);
-    let controller = match &s.braking.control {
-        super::scenario::Control::Notch { .. } => None,
-        c => {
-            let (kind, arrangement) = match c {
-                super::scenario::Control::Mrac(m) => ("mrac", m.arrangement),
-                super::scenario::Control::Pid(p) => ("pid", p.arrangement),
-                super::scenario::Control::Notch { .. } => unreachable!("matched above"),
-            };
-            let rms = |t: &(f64, f64, f64)| (t.1 > 0.0).then(|| (t.0 / t.1).sqrt());
-            Some(ControllerReport {
-                law: kind.to_string(),
-                arrangement: match arrangement {
-                    super::control::Arrangement::PerAxle => "per_axle",
-                    super::control::Arrangement::FirstAxle => "first_axle",
-                }
-                .to_string(),
-                measurement: "ideal".to_string(),
-                controllers: rec.first.as_ref().map(|o| o.controllers.len()).unwrap_or(0),
-                tracking_rms: rec.tracking.first().and_then(rms),
-                worst_tracking_rms: rec.tracking.iter().filter_map(rms).reduce(f64::max),
-                saturated_time_s: rec.tracking.first().map(|t| t.2).unwrap_or(0.0),
-            })
-        }
+    let law = match &s.braking.control {
+        Control::Mrac(m) => Some(("mrac", m.arrangement)),
+        Control::Pid(p) => Some(("pid", p.arrangement)),
+        Control::Notch { .. } | Control::TorqueRamp { .. } => None,
     };
+    let rms = |t: &(f64, f64, f64)| (t.1 > 0.0).then(|| (t.0 / t.1).sqrt());
+    let controller = law.map(|(kind, arrangement)| ControllerReport {
+        law: kind.to_string(),
+        arrangement: match arrangement {
+            Arrangement::PerAxle => "per_axle",
+            Arrangement::FirstAxle => "first_axle",
+        }
+        .to_string(),
+        measurement: "ideal".to_string(),
+        controllers: rec.first.as_ref().map(|o| o.controllers.len()).unwrap_or(0),
+        tracking_rms: rec.tracking.first().and_then(rms),
+        worst_tracking_rms: rec.tracking.iter().filter_map(rms).reduce(f64::max),
+        saturated_time_s: rec.tracking.first().map(|t| t.2).unwrap_or(0.0),
+    });
     Ok(Prediction {
         stopping_distance_m: rec.stop.map(|s| s.0),
         stopping_time_s: rec.stop.map(|s| s.1),
@@ -427,6 +423,7 @@ fn push_sample(tr: &mut Trace, t: f64, o: &Observation) {
     tr.mu.push(first_axle(&o.mu));
     tr.coupler_force_kn.push(o.coupler_force_n.iter().map(|f| f / 1000.0).collect());
     tr.creepage.push(first_axle(&o.creepage));
+    tr.normal_load_kn.push(first_axle(&o.axle_load_n) / 1000.0);
     if let Some(c) = o.controllers.first() {
         tr.reference_output.push(c.reference_output);
         tr.reference_input.push(c.reference_input);

@@ -83,6 +83,8 @@ pub struct Trace {
     pub coupler_force_kn: Vec<Vec<f64>>,
     /// Creepage of the first axle (-).
     pub creepage: Vec<f64>,
+    /// Normal load of the first axle, both wheels (kN).
+    pub normal_load_kn: Vec<f64>,
     /// MRAC reference-model output y_m of the first controller; empty without MRAC.
     pub reference_output: Vec<f64>,
     /// MRAC reference input r = u_c(v) × application envelope; empty without MRAC.
@@ -98,7 +100,7 @@ pub struct Trace {
 impl Trace {
     /// Every scalar series, for whoever needs to walk them all (the service's cache weighs
     /// entries by their size). Keep in step with the fields above.
-    pub fn scalar_series(&self) -> [&[f64]; 15] {
+    pub fn scalar_series(&self) -> [&[f64]; 16] {
         [
             &self.time_s,
             &self.distance_m,
@@ -110,6 +112,7 @@ impl Trace {
             &self.max_normalized_creep,
             &self.mu,
             &self.creepage,
+            &self.normal_load_kn,
             &self.reference_output,
             &self.reference_input,
             &self.command,

@@ -26,6 +26,13 @@ pub enum Control {
     Mrac(MracParams),
     /// PID on the same output and target, the baseline.
     Pid(PidParams),
+    /// Open-loop torque rising at a fixed rate from the application delay, on every locomotive
+    /// axle, regardless of the motor's limits: the rig test of the N/S_T calibration (ch. 5.3.2).
+    /// Not offered to clients; `study calibrate` uses it.
+    TorqueRamp {
+        /// Rate of rise of the axle torque (N·m/s).
+        rate_nm_per_s: f64,
+    },
 }
 
 impl Control {
@@ -33,7 +40,7 @@ impl Control {
     pub fn notch_fraction(&self) -> Option<f64> {
         match self {
             Control::Notch { position } => Some(super::brakes::NOTCH_FRACTIONS[(*position as usize).clamp(1, 3) - 1]),
-            Control::Mrac(_) | Control::Pid(_) => None,
+            Control::Mrac(_) | Control::Pid(_) | Control::TorqueRamp { .. } => None,
         }
     }
 }

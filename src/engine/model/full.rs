@@ -180,7 +180,7 @@ impl FullModel {
         let law = match &s.braking.control {
             Control::Mrac(m) => Some(Law::Mrac(m.clone())),
             Control::Pid(p) => Some(Law::Pid(p.clone())),
-            Control::Notch { .. } => None,
+            Control::Notch { .. } | Control::TorqueRamp { .. } => None,
         };
         if let Some(m) = &law {
             for (i, c) in cars.iter_mut().enumerate() {
@@ -567,7 +567,24 @@ impl FullModel {
                     let (tab, dtab_w, dtab_v) = self.air_torque(v, om, r0);
                     let om_col = np + c.u_off + c.om(q);
                     let ftq = self.dist(Target::BrakingTorque, t);
+                    let ramp = match self.scenario.braking.control {
+                        Control::TorqueRamp { rate_nm_per_s } => {
+                            Some(rate_nm_per_s * (t - self.scenario.braking.application.delay_s).max(0.0))
+                        }
+                        _ => None,
+                    };
                     let tdb = match (p.kind, c.ctrl[q], self.scenario.braking.control.notch_fraction()) {
+                        (VehicleKind::Locomotive, None, None) if ramp.is_some() => {
+                            // Signed to oppose rotation, smoothly through standstill like the air brake.
+                            let th = (om * r0 / self.eps_coulomb).tanh();
+                            let tq = ramp.unwrap_or(0.0);
+                            sink.apply(
+                                &[(omr, -1.0 / iw)],
+                                tq * th + tab,
+                                &[(om_col, tq * (1.0 - th * th) * r0 / self.eps_coulomb + dtab_w), (uu(xw(q)), dtab_v)],
+                            );
+                            tq * th
+                        }
                         (VehicleKind::Locomotive, Some(k), _) => {
                             let (avail, davail) = self.available_torque(om, r0);
                             let (avail, davail) = (ftq * avail, ftq * davail);
@@ -893,7 +910,8 @@ impl System for FullModel {
 
     fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
         let app = self.scenario.braking.application;
-        let ramp = t1 > app.delay_s && t0 < app.delay_s + app.ramp_s;
+        let ramp = (t1 > app.delay_s && t0 < app.delay_s + app.ramp_s)
+            || matches!(self.scenario.braking.control, Control::TorqueRamp { .. });
         let table = matches!(&self.adhesion, Adhesion::ByTime(tb) if tb.interpolation == crate::engine::adhesion::Interpolation::Linear);
         ramp || table
     }

@@ -57,7 +57,7 @@ impl ReducedModel {
         let mrac = match &s.braking.control {
             Control::Mrac(m) => Some(m.clone()),
             Control::Pid(p) => Some(MracParams { desired: p.desired, ..MracParams::default() }),
-            Control::Notch { .. } => None,
+            Control::Notch { .. } | Control::TorqueRamp { .. } => None,
         };
         let mut n_ctrl = 0;
         let ctrl_of: Vec<Option<usize>> = s
@@ -179,11 +179,16 @@ impl ReducedModel {
                             d_want * dw_t * (ym * f_n * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
                         dyn_dx = d_want * dw_t * ym * f_n * self.n0[i] * ad.d_position;
                     }
-                    _ => {
-                        let cmd = app * self.scenario.braking.control.notch_fraction().unwrap_or(0.0);
-                        dyn_f = cmd * avail / r0;
-                        dyn_dv = cmd * davail / r0;
-                    }
+                    _ => match self.scenario.braking.control {
+                        Control::TorqueRamp { rate_nm_per_s } => {
+                            dyn_f = rate_nm_per_s * (t - self.scenario.braking.application.delay_s).max(0.0) / r0;
+                        }
+                        _ => {
+                            let cmd = app * self.scenario.braking.control.notch_fraction().unwrap_or(0.0);
+                            dyn_f = cmd * avail / r0;
+                            dyn_dv = cmd * davail / r0;
+                        }
+                    },
                 }
             }
             let demand = dyn_f + air_t / r0;
@@ -326,7 +331,9 @@ impl System for ReducedModel {
     }
     fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
         let app = self.scenario.braking.application;
-        t1 > app.delay_s && t0 < app.delay_s + app.ramp_s || matches!(&self.adhesion, Adhesion::ByTime(_))
+        t1 > app.delay_s && t0 < app.delay_s + app.ramp_s
+            || matches!(&self.adhesion, Adhesion::ByTime(_))
+            || matches!(self.scenario.braking.control, Control::TorqueRamp { .. })
     }
 }
 
