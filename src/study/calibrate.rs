@@ -104,7 +104,7 @@ pub fn spread(curves: &[&[Point]]) -> f64 {
         .iter()
         .map(|c| c.iter().map(|p| p.n_over_s_t).fold(f64::NEG_INFINITY, f64::max))
         .fold(f64::INFINITY, f64::min);
-    if !(hi > lo) {
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         return f64::NAN;
     }
     (0..=200)
