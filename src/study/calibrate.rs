@@ -93,9 +93,8 @@ pub fn at(points: &[Point], n_over_s_t: f64) -> Option<f64> {
     })
 }
 
-/// The largest difference in F_cr/(μN) between curves at a common N/S_T, over the range they
-/// share (sampled at 200 points).
-pub fn spread(curves: &[&[Point]]) -> f64 {
+/// The range of N/S_T every curve covers (lo, hi).
+fn shared_range(curves: &[&[Point]]) -> (f64, f64) {
     let lo = curves
         .iter()
         .map(|c| c.iter().map(|p| p.n_over_s_t).fold(f64::INFINITY, f64::min))
@@ -104,6 +103,13 @@ pub fn spread(curves: &[&[Point]]) -> f64 {
         .iter()
         .map(|c| c.iter().map(|p| p.n_over_s_t).fold(f64::NEG_INFINITY, f64::max))
         .fold(f64::INFINITY, f64::min);
+    (lo, hi)
+}
+
+/// The largest difference in F_cr/(μN) between curves at a common N/S_T, over the range they
+/// share (sampled at 200 points).
+pub fn spread(curves: &[&[Point]]) -> f64 {
+    let (lo, hi) = shared_range(curves);
     if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         return f64::NAN;
     }
@@ -144,14 +150,7 @@ pub fn run(out: &Path) -> Result<(), String> {
     std::fs::write(out.join("calibration_points.csv"), csv).map_err(|e| e.to_string())?;
     // The table: F_cr/(μN) against N/S_T, the mean over the μ curves at 40 points.
     let curves: Vec<&[Point]> = by_mu.iter().map(|(_, p)| p.as_slice()).collect();
-    let lo = curves
-        .iter()
-        .map(|c| c.iter().map(|p| p.n_over_s_t).fold(f64::INFINITY, f64::min))
-        .fold(f64::NEG_INFINITY, f64::max);
-    let hi = curves
-        .iter()
-        .map(|c| c.iter().map(|p| p.n_over_s_t).fold(f64::NEG_INFINITY, f64::max))
-        .fold(f64::INFINITY, f64::min);
+    let (lo, hi) = shared_range(&curves);
     let mut table = String::from("n_over_s_t_per_m,normalized_creep\n");
     for k in 0..=40 {
         let x = lo + (hi - lo) * k as f64 / 40.0;

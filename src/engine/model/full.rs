@@ -343,16 +343,27 @@ impl FullModel {
         }
     }
 
+    /// What every controller law reads: its axle's contact, the application envelope, and the
+    /// desired output u_c with its slope at the axle's speed.
+    fn controller_inputs(
+        &self,
+        k: &Ctrl,
+        t: f64,
+        y: &[f64],
+        desired: &crate::engine::control::DesiredOutput,
+    ) -> (AxleContact, f64, f64, f64) {
+        let ac = self.axle_contact(t, y, &self.cars[k.car], k.q);
+        let (uc, duc) = desired.at(ac.v);
+        (ac, self.scenario.braking.application.factor(t), uc, duc)
+    }
+
     fn pid_controllers(&self, p: &PidParams, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
         use crate::engine::control::pid::var;
         let np = self.n_pos;
-        let app = self.scenario.braking.application.factor(t);
         self.ctrls
             .iter()
             .map(|k| {
-                let c = &self.cars[k.car];
-                let ac = self.axle_contact(t, y, c, k.q);
-                let (uc, duc) = p.desired.at(ac.v);
+                let (ac, app, uc, duc) = self.controller_inputs(k, t, y, &p.desired);
                 let mut z = [0.0; var::N];
                 z[var::I] = y[np + k.u_off];
                 z[var::Q] = y[np + k.u_off + 1];
@@ -392,13 +403,10 @@ impl FullModel {
 
     fn mrac_controllers(&self, m: &MracParams, t: f64, y: &[f64], sink: &mut Sink) -> Vec<CtrlOut> {
         let np = self.n_pos;
-        let app = self.scenario.braking.application.factor(t);
         self.ctrls
             .iter()
             .map(|k| {
-                let c = &self.cars[k.car];
-                let ac = self.axle_contact(t, y, c, k.q);
-                let (uc, duc) = m.desired.at(ac.v);
+                let (ac, app, uc, duc) = self.controller_inputs(k, t, y, &m.desired);
                 let mut z = [0.0; var::N];
                 for j in 0..3 {
                     z[j] = y[k.p_off + j];
@@ -697,21 +705,6 @@ impl FullModel {
         }
     }
 
-    fn blank_observation(&self) -> Observation {
-        let axles: Vec<Vec<f64>> = self.cars.iter().map(|c| vec![0.0; c.nws]).collect();
-        Observation {
-            normalized_creep: axles.clone(),
-            creepage: axles.clone(),
-            axle_load_n: axles.clone(),
-            axle_speed_mps: axles.clone(),
-            mu: axles.clone(),
-            dynamic_torque_nm: axles.clone(),
-            air_torque_nm: axles,
-            coupler_force_n: vec![0.0; self.cars.len().saturating_sub(1)],
-            ..Observation::default()
-        }
-    }
-
     fn energies(&self, y: &[f64]) -> (f64, f64) {
         let np = self.n_pos;
         let (mut ke, mut pe) = (0.0, 0.0);
@@ -944,7 +937,7 @@ impl TrainModel for FullModel {
 
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
         if o.normalized_creep.len() != self.cars.len() {
-            *o = self.blank_observation();
+            *o = Observation::for_consist(&self.axle_counts());
         }
         let mut scratch = vec![0.0; self.n - self.n_pos];
         let mut sink = Sink { dudt: &mut scratch, jac: None };

@@ -48,6 +48,24 @@ pub struct Observation {
     pub controllers: Vec<ControllerObservation>,
 }
 
+impl Observation {
+    /// Zeroed storage for a consist with these axle counts per vehicle, front first.
+    pub fn for_consist(axles: &[usize]) -> Self {
+        let per_axle: Vec<Vec<f64>> = axles.iter().map(|&k| vec![0.0; k]).collect();
+        Observation {
+            normalized_creep: per_axle.clone(),
+            creepage: per_axle.clone(),
+            axle_load_n: per_axle.clone(),
+            axle_speed_mps: per_axle.clone(),
+            mu: per_axle.clone(),
+            dynamic_torque_nm: per_axle.clone(),
+            air_torque_nm: per_axle,
+            coupler_force_n: vec![0.0; axles.len().saturating_sub(1)],
+            ..Observation::default()
+        }
+    }
+}
+
 /// One MRAC controller's signals.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ControllerObservation {

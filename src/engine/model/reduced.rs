@@ -348,18 +348,7 @@ impl TrainModel for ReducedModel {
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
         let n = self.cars.len();
         if o.normalized_creep.len() != n {
-            let axles: Vec<Vec<f64>> = self.cars.iter().map(|c| vec![0.0; c.axles()]).collect();
-            *o = Observation {
-                normalized_creep: axles.clone(),
-                creepage: axles.clone(),
-                axle_load_n: axles.clone(),
-                axle_speed_mps: axles.clone(),
-                mu: axles.clone(),
-                dynamic_torque_nm: axles.clone(),
-                air_torque_nm: axles,
-                coupler_force_n: vec![0.0; n.saturating_sub(1)],
-                ..Observation::default()
-            };
+            *o = Observation::for_consist(&self.axle_counts());
         }
         o.controllers.clear();
         let np = n + self.n_ctrl;
