@@ -212,6 +212,17 @@ impl MracParams {
         (u, u_sat, rates)
     }
 
+    /// Evaluates the controller; with `partials`, also the partials of its rates (central
+    /// differences of [`Self::values`], which is cheap and smooth) and of u_sat (analytic).
+    /// Without, they are left zero: only a Jacobian pass needs them.
+    pub fn rates_with(&self, z: &[f64; var::N], partials: bool) -> MracRates {
+        if partials {
+            return self.rates(z);
+        }
+        let (u, u_sat, rates) = self.values(z);
+        MracRates { u, u_sat, d_usat: [0.0; var::N], rates, partials: [[0.0; var::N]; 5] }
+    }
+
     /// Evaluates the controller with the partials of its rates (central differences of
     /// [`Self::values`], which is cheap and smooth) and of u_sat (analytic).
     pub fn rates(&self, z: &[f64; var::N]) -> MracRates {

@@ -108,6 +108,15 @@ impl PidParams {
         (u, u_sat, [e * gate, (z[YP] - z[Q]) / self.derivative_filter_s])
     }
 
+    /// Evaluates; with `partials`, also the partials (only a Jacobian pass needs them).
+    pub fn rates_with(&self, z: &[f64; var::N], partials: bool) -> PidRates {
+        if partials {
+            return self.rates(z);
+        }
+        let (u, u_sat, rates) = self.values(z);
+        PidRates { u, u_sat, d_usat: [0.0; var::N], rates, partials: [[0.0; var::N]; 2] }
+    }
+
     /// Evaluates with partials (central differences of [`Self::values`]; analytic for u_sat).
     pub fn rates(&self, z: &[f64; var::N]) -> PidRates {
         let (u, u_sat, rates) = self.values(z);

@@ -369,7 +369,7 @@ impl FullModel {
                 z[var::Q] = y[np + k.u_off + 1];
                 z[var::R] = app * uc;
                 z[var::YP] = ac.cf.normalized;
-                let r = p.rates(&z);
+                let r = p.rates_with(&z, sink.jac.is_some());
                 let expand = |d: &[f64; var::N]| -> [(usize, f64); 10] {
                     let mut out = [(0usize, 0.0); 10];
                     out[0] = (np + k.u_off, d[var::I]);
@@ -416,7 +416,7 @@ impl FullModel {
                 }
                 z[var::R] = app * uc;
                 z[var::YP] = ac.cf.normalized;
-                let r = m.rates(&z);
+                let r = m.rates_with(&z, sink.jac.is_some());
                 // Column of each controller variable; R and YP expand through the contact.
                 let col = |v: usize| if v < 3 { k.p_off + v } else { np + k.u_off + (v - 3) };
                 let expand = |d: &[f64; var::N]| -> [(usize, f64); 17] {
