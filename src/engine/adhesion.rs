@@ -41,7 +41,7 @@ impl Table {
         }
     }
 
-    /// Abscissae where the table's value or slope jumps, strictly after `after`.
+    /// Abscissae where the table's value or slope jumps.
     pub fn breakpoints(&self) -> impl Iterator<Item = f64> + '_ {
         self.rows.iter().map(|r| r.0)
     }
@@ -105,25 +105,6 @@ impl Adhesion {
         match self {
             Adhesion::ByTime(t) => t.breakpoints().collect(),
             _ => Vec::new(),
-        }
-    }
-
-    /// Positions at which μ jumps or kinks.
-    pub fn position_breakpoints(&self) -> Vec<f64> {
-        match self {
-            Adhesion::ByDistance(t) => t.breakpoints().collect(),
-            _ => Vec::new(),
-        }
-    }
-
-    /// The smallest μ this model can give (for a conservative bound).
-    pub fn min_mu(&self) -> f64 {
-        match self {
-            Adhesion::Constant(m) => *m,
-            Adhesion::ByTime(t) | Adhesion::ByDistance(t) | Adhesion::BySpeed(t) => {
-                t.rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min)
-            }
-            Adhesion::CurtiusKniffler { factor } => factor * 0.161,
         }
     }
 }

@@ -64,16 +64,6 @@ impl Track {
     pub fn steepest_fall_permille(&self) -> f64 {
         self.gradient_permille.iter().map(|r| r.1).fold(0.0, f64::min)
     }
-
-    /// Positions where the profile kinks or a curve starts or ends.
-    pub fn breakpoints(&self) -> Vec<f64> {
-        let mut v: Vec<f64> = self.gradient_permille.iter().map(|r| r.0).collect();
-        for c in &self.curves {
-            v.push(c.from_m);
-            v.push(c.to_m);
-        }
-        v
-    }
 }
 
 #[cfg(test)]

@@ -57,11 +57,6 @@ impl DcMotor {
         (outer, do_lo / self.fade_below_kmh + do_in * di_hi * d_hi)
     }
 
-    /// Maximum current at a motor (axle) speed (A).
-    pub fn max_current_a(&self, v_kmh: f64) -> f64 {
-        self.peak_current_a * self.shape(v_kmh).0
-    }
-
     /// Axle torque per ampere (N·m/A).
     pub fn axle_torque_per_amp(&self) -> f64 {
         self.torque_constant_nm_per_a * self.gear_ratio

@@ -92,11 +92,6 @@ impl SparseLu {
         self.n
     }
 
-    /// Stored entries including fill.
-    pub fn nnz(&self) -> usize {
-        self.cols.len()
-    }
-
     /// Storage index of old entry (r, c), if it is in the pattern.
     pub fn index_of(&self, r: usize, c: usize) -> Option<usize> {
         let (i, j) = (self.iperm[r], self.iperm[c]);
