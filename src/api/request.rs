@@ -17,6 +17,9 @@ use utoipa::ToSchema;
 
 /// Upper bound on the initial speed (km/h).
 pub const MAX_SPEED_KMH: f64 = 250.0;
+/// Lower bound on any adhesion coefficient (-): below it no rail is braked on, and a subnormal
+/// μ only produced non-finite creep forces.
+pub const MIN_MU: f64 = 0.01;
 
 /// A request that makes no physical sense: which field, and what bound it broke.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -32,13 +35,22 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> RequestError {
     RequestError { field: field.into(), message: message.into() }
 }
 
+/// A number as a client wrote it, compactly: exponent form when very small or very large.
+fn num(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-4 || v.abs() >= 1e9) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Checks a number is finite and within [lo, hi].
 fn bounded(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, RequestError> {
     if !v.is_finite() {
         return Err(err(field, "must be a finite number"));
     }
     if v < lo || v > hi {
-        return Err(err(field, format!("must be between {lo} and {hi}, got {v}")));
+        return Err(err(field, format!("must be between {} and {}, got {}", num(lo), num(hi), num(v))));
     }
     Ok(v)
 }
@@ -49,7 +61,7 @@ fn positive(field: &str, v: f64, hi: f64) -> Result<f64, RequestError> {
         return Err(err(field, "must be a finite number"));
     }
     if v <= 0.0 || v > hi {
-        return Err(err(field, format!("must be greater than 0 and at most {hi}, got {v}")));
+        return Err(err(field, format!("must be greater than 0 and at most {}, got {}", num(hi), num(v))));
     }
     Ok(v)
 }
@@ -186,8 +198,9 @@ pub struct CurtiusKnifflerSpec {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AdhesionSpec {
-    /// Constant μ in (0, 1].
-    #[schema(exclusive_minimum = 0, maximum = 1)]
+    /// Constant μ, 0.01–1 (below 0.01 no rail is braked on; tiny values would only
+    /// exercise floating point).
+    #[schema(minimum = 0.01, maximum = 1)]
     pub constant: Option<f64>,
     /// Rows [t (s), μ].
     pub by_time_s: Option<Vec<[f64; 2]>>,
@@ -610,7 +623,7 @@ fn table(
     let mut out = Vec::with_capacity(rows.len());
     for (i, r) in rows.iter().enumerate() {
         let x = bounded(&format!("{field}[{i}][0]"), r[0], x_lo, x_hi)?;
-        let mu = positive(&format!("{field}[{i}][1]"), r[1], 1.0)?;
+        let mu = bounded(&format!("{field}[{i}][1]"), r[1], MIN_MU, 1.0)?;
         if let Some(&(px, _)) = out.last() {
             if x <= px {
                 return Err(err(format!("{field}[{i}][0]"), format!("must be strictly increasing, {x} follows {px}")));
@@ -802,7 +815,7 @@ impl PredictRequest {
             return Err(err("adhesion.interpolation", "applies to tables only"));
         }
         let adhesion = if let Some(mu) = a.constant {
-            Adhesion::Constant(positive("adhesion.constant", mu, 1.0)?)
+            Adhesion::Constant(bounded("adhesion.constant", mu, MIN_MU, 1.0)?)
         } else if let Some(r) = &a.by_time_s {
             Adhesion::ByTime(table("adhesion.by_time_s", r, interp, limits, 0.0, 1e5)?)
         } else if let Some(r) = &a.by_distance_m {
