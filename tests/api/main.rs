@@ -3,6 +3,7 @@
 
 mod batch;
 mod cache;
+mod determinism;
 mod errors;
 mod helpers;
 mod lifecycle;
