@@ -44,6 +44,8 @@ pub struct Settings {
     pub spacing: SpacingSettings,
     /// Logging.
     pub telemetry: TelemetrySettings,
+    /// Optional bearer-token authentication.
+    pub auth: AuthSettings,
 }
 
 /// `[server]`.
@@ -142,6 +144,14 @@ pub struct TelemetrySettings {
     pub filter: String,
 }
 
+/// `[auth]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AuthSettings {
+    /// Accepted bearer tokens; empty: authentication off.
+    pub tokens: Vec<String>,
+}
+
 impl Settings {
     /// Defaults, then `file` (if any), then the environment.
     pub fn load(file: Option<&Path>) -> Result<Self, ConfigError> {
@@ -161,7 +171,12 @@ impl Settings {
         }
         if env {
             b = b.add_source(
-                config::Environment::with_prefix(ENV_PREFIX).prefix_separator("__").separator("__").try_parsing(true),
+                config::Environment::with_prefix(ENV_PREFIX)
+                    .prefix_separator("__")
+                    .separator("__")
+                    .try_parsing(true)
+                    .list_separator(",")
+                    .with_list_parse_key("auth.tokens"),
             );
         }
         let s: Settings = b.build()?.try_deserialize()?;
@@ -196,6 +211,14 @@ impl Settings {
         }
         if !(self.spacing.caution_share.is_finite() && self.spacing.caution_share >= 0.0) {
             return invalid("spacing.caution_share", "must be a non-negative number");
+        }
+        for t in &self.auth.tokens {
+            if t.len() < crate::service::auth::MIN_TOKEN_LEN {
+                return invalid("auth.tokens", "every token must have at least 16 characters");
+            }
+            if !t.bytes().all(|b| b.is_ascii_graphic()) {
+                return invalid("auth.tokens", "tokens may only contain visible ASCII characters (no spaces)");
+            }
         }
         Ok(())
     }

@@ -5,7 +5,7 @@
 use crate::api::RequestError;
 use crate::engine::EngineError;
 use axum::extract::Request;
-use axum::http::header::{CONTENT_TYPE, RETRY_AFTER};
+use axum::http::header::{CONTENT_TYPE, RETRY_AFTER, WWW_AUTHENTICATE};
 use axum::http::{HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
@@ -53,6 +53,9 @@ pub enum ServiceError {
         /// The limit (bytes).
         limit_bytes: usize,
     },
+    /// 401: bearer-token authentication is on and the request has no valid token.
+    #[error("{0}")]
+    Unauthorized(String),
     /// 404: no such resource.
     #[error("no such resource")]
     NotFound,
@@ -88,6 +91,7 @@ impl ServiceError {
             ServiceError::BadRequest(_) => StatusCode::BAD_REQUEST,
             ServiceError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ServiceError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            ServiceError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ServiceError::NotFound => StatusCode::NOT_FOUND,
             ServiceError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ServiceError::Overloaded { .. } | ServiceError::NotReady(_) => StatusCode::SERVICE_UNAVAILABLE,
@@ -101,6 +105,7 @@ impl ServiceError {
             ServiceError::BadRequest(_) => ("malformed-request", "Malformed request"),
             ServiceError::Invalid(_) => ("invalid-request", "Request makes no physical sense"),
             ServiceError::PayloadTooLarge { .. } => ("payload-too-large", "Request body too large"),
+            ServiceError::Unauthorized(_) => ("unauthorized", "Authentication required"),
             ServiceError::NotFound => ("not-found", "Not found"),
             ServiceError::MethodNotAllowed => ("method-not-allowed", "Method not allowed"),
             ServiceError::Overloaded { .. } => ("overloaded", "Simulation pool full"),
@@ -164,6 +169,9 @@ impl IntoResponse for ServiceError {
         let mut res = self.status().into_response();
         if let ServiceError::Overloaded { retry_after_s, .. } = &self {
             res.headers_mut().insert(RETRY_AFTER, HeaderValue::from(*retry_after_s));
+        }
+        if let ServiceError::Unauthorized(_) = &self {
+            res.headers_mut().insert(WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
         res.extensions_mut().insert(PendingProblem(self.problem()));
         res
@@ -236,6 +244,7 @@ mod tests {
             (ServiceError::BadRequest("x".into()), 400),
             (ServiceError::Invalid(RequestError { field: "f".into(), message: "m".into() }), 422),
             (ServiceError::PayloadTooLarge { limit_bytes: 1 }, 413),
+            (ServiceError::Unauthorized("no token".into()), 401),
             (ServiceError::NotFound, 404),
             (ServiceError::MethodNotAllowed, 405),
             (ServiceError::Overloaded { capacity: 1, retry_after_s: 1 }, 503),

@@ -9,7 +9,9 @@
 //! * [`cache`]: canonical keys, single flight, quantization.
 //! * [`state`]: shared state and the one path every prediction takes.
 //! * [`extract`]: JSON and query extractors that answer problem+json.
+//! * [`auth`]: optional bearer-token authentication of the prediction and spacing routes.
 
+pub mod auth;
 pub mod cache;
 pub mod configuration;
 pub mod error;

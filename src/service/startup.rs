@@ -1,6 +1,7 @@
 //! Builds the router, binds the listener (port 0 works: [`Application::local_addr`] is the
 //! address actually bound), serves, and shuts down gracefully within the configured bound.
 
+use super::auth::require_bearer;
 use super::cache::PredictionCache;
 use super::configuration::Settings;
 use super::error::{render_problems, ServiceError};
@@ -10,7 +11,7 @@ use super::state::{AppState, SharedState};
 use super::telemetry::{metrics_handle, track_http};
 use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::StatusCode;
-use axum::middleware::from_fn;
+use axum::middleware::{from_fn, from_fn_with_state};
 use axum::routing::{get, post};
 use axum::Router;
 use std::future::IntoFuture;
@@ -85,10 +86,15 @@ pub fn router(state: SharedState) -> Router {
         .layer(from_fn(render_problems))
         .layer(CatchPanicLayer::new())
         .layer(TimeoutLayer::with_status_code(StatusCode::GATEWAY_TIMEOUT, timeout));
-    Router::new()
+    // Prediction and spacing: behind the optional bearer-token check (a no-op while
+    // `auth.tokens` is empty). Everything else stays open.
+    let protected = Router::new()
         .route("/predict", post(routes::predict::post_predict).get(routes::predict::get_predict))
         .route("/predict/batch", post(routes::batch::post_batch))
         .route("/spacing", post(routes::spacing::post_spacing))
+        .route_layer(from_fn_with_state(state.clone(), require_bearer));
+    Router::new()
+        .merge(protected)
         .route("/healthz", get(routes::health::healthz))
         .route("/readyz", get(routes::health::readyz))
         .route("/metrics", get(routes::metrics::metrics))

@@ -1,6 +1,7 @@
 //! Integration tests of the HTTP service over real TCP: each test spawns its own app on port 0.
 #![forbid(unsafe_code)]
 
+mod auth;
 mod batch;
 mod cache;
 mod determinism;

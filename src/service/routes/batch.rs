@@ -41,11 +41,14 @@ fn item_problem(index: usize, request_id: Option<&str>, e: &ServiceError) -> Bat
 #[utoipa::path(
     post,
     path = "/predict/batch",
+    security((), ("bearer" = [])),
     tag = "predict",
     request_body(content = Vec<PredictRequest>, description = "1 to `limits.max_batch_items` requests"),
     responses(
         (status = 200, description = "One result per request, in order; failed items carry a problem", body = Vec<BatchItem>),
         (status = 400, description = "The body is not a JSON array", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
+            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Empty list or more items than configured", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),

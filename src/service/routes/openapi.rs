@@ -13,7 +13,7 @@ use utoipa::{Modify, OpenApi};
         description = "Freight-train stopping-distance prediction. Errors are RFC 9457 application/problem+json.",
         license(name = "MIT")
     ),
-    modifiers(&ServiceBounds),
+    modifiers(&ServiceBounds, &BearerScheme),
     paths(
         super::predict::post_predict,
         super::predict::get_predict,
@@ -59,6 +59,22 @@ impl Modify for ServiceBounds {
             });
         if let Some(RefOr::T(Schema::Array(a))) = batch {
             a.min_items = Some(1);
+        }
+    }
+}
+
+/// The optional bearer-token scheme of the prediction and spacing routes (`auth.tokens`).
+pub struct BearerScheme;
+
+impl Modify for BearerScheme {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
+        let scheme = HttpBuilder::new()
+            .scheme(HttpAuthScheme::Bearer)
+            .description(Some("Only when the service is configured with `auth.tokens`; off by default."))
+            .build();
+        if let Some(c) = openapi.components.as_mut() {
+            c.add_security_scheme("bearer", SecurityScheme::Http(scheme));
         }
     }
 }

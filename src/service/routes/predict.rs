@@ -14,11 +14,14 @@ use utoipa::{IntoParams, ToSchema};
 #[utoipa::path(
     post,
     path = "/predict",
+    security((), ("bearer" = [])),
     tag = "predict",
     request_body = PredictRequest,
     responses(
         (status = 200, description = "The prediction", body = PredictionResponse),
         (status = 400, description = "Malformed JSON, wrong type or unknown field", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
+            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Well-formed but physically meaningless; `field` names the offending field", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
@@ -123,11 +126,14 @@ fn query_field(e: RequestError) -> RequestError {
 #[utoipa::path(
     get,
     path = "/predict",
+    security((), ("bearer" = [])),
     tag = "predict",
     params(PredictQuery),
     responses(
         (status = 200, description = "The prediction", body = PredictionResponse),
         (status = 400, description = "Missing, mistyped or unknown parameter", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
+            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 422, description = "A parameter out of its bounds; `field` names it", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",

@@ -112,11 +112,14 @@ pub fn assess(
 #[utoipa::path(
     post,
     path = "/spacing",
+    security((), ("bearer" = [])),
     tag = "spacing",
     request_body = SpacingRequest,
     responses(
         (status = 200, description = "Required spacing, margin and verdict", body = SpacingResponse),
         (status = 400, description = "Malformed JSON, wrong type or unknown field", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
+            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Out of bounds; `field` names it (prefixed `follower.` or `leader.`)", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
