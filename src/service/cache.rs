@@ -117,6 +117,12 @@ pub fn approx_bytes(p: &Prediction) -> u64 {
     std::mem::size_of::<Prediction>() as u64 + 512 + axles + couplers + trace
 }
 
+/// The weight of a cache entry (KiB, rounded up): the prediction's [`approx_bytes`] plus its key,
+/// the canonical request string, which is kept in memory alongside it.
+pub fn entry_weight_kib(key: &str, p: &Prediction) -> u32 {
+    u32::try_from((approx_bytes(p) + key.len() as u64).div_ceil(1024)).unwrap_or(u32::MAX)
+}
+
 /// The cache, or a pass-through when disabled.
 #[derive(Clone)]
 pub struct PredictionCache {
@@ -131,9 +137,7 @@ impl PredictionCache {
         }
         let cache = moka::future::Cache::builder()
             // Weighed in KiB, so a few traced predictions cannot take all memory.
-            .weigher(|_key: &String, p: &Arc<Prediction>| {
-                u32::try_from(approx_bytes(p).div_ceil(1024)).unwrap_or(u32::MAX)
-            })
+            .weigher(|key: &String, p: &Arc<Prediction>| entry_weight_kib(key, p))
             .max_capacity(s.max_size_kib)
             .time_to_live(Duration::from_secs(s.ttl_s))
             .eviction_listener(|_key, _value, cause| {
@@ -245,6 +249,16 @@ mod tests {
         assert!(samples > 100);
         assert!(approx_bytes(&a) < 4096, "{}", approx_bytes(&a));
         assert!(approx_bytes(&b) >= approx_bytes(&a) + samples * 72);
+        // The key weighs in too.
+        let key = canonical_key(&plain);
+        assert!(!key.is_empty());
+        assert_eq!(u64::from(entry_weight_kib(&key, &a)), (approx_bytes(&a) + key.len() as u64).div_ceil(1024));
+        assert!(entry_weight_kib(&"k".repeat(8192), &a) >= entry_weight_kib("", &a) + 8);
+        eprintln!(
+            "canonical key of the 3-car notch request: {} bytes; prediction {} bytes",
+            key.len(),
+            approx_bytes(&a)
+        );
     }
 
     #[test]
