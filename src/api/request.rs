@@ -17,6 +17,9 @@ use utoipa::ToSchema;
 
 /// Upper bound on the initial speed (km/h).
 pub const MAX_SPEED_KMH: f64 = 250.0;
+/// Lower bound on the initial speed (km/h): slower, the stop is a matter of centimetres and
+/// the run would spend its budget in the creep dynamics near standstill.
+pub const MIN_SPEED_KMH: f64 = 1.0;
 /// Lower bound on any adhesion coefficient (-): below it no rail is braked on, and a subnormal
 /// μ only produced non-finite creep forces.
 pub const MIN_MU: f64 = 0.01;
@@ -574,8 +577,8 @@ pub struct OutputSpec {
 pub struct PredictRequest {
     /// Vehicles front first.
     pub consist: Vec<ConsistEntry>,
-    /// Speed at the brake request (km/h), (0, 250].
-    #[schema(exclusive_minimum = 0, maximum = 250)]
+    /// Speed at the brake request (km/h), 1–250.
+    #[schema(minimum = 1, maximum = 250)]
     pub initial_speed_kmh: f64,
     /// Adhesion estimate.
     pub adhesion: AdhesionSpec,
@@ -790,7 +793,7 @@ impl PredictRequest {
         if !vehicles.iter().any(|v| v.kind == VehicleKind::Locomotive) {
             return Err(err("consist", "needs at least one locomotive: only locomotives brake dynamically"));
         }
-        let v0 = positive("initial_speed_kmh", self.initial_speed_kmh, MAX_SPEED_KMH)?;
+        let v0 = bounded("initial_speed_kmh", self.initial_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH)?;
 
         // Adhesion.
         let a = self.adhesion;

@@ -28,7 +28,7 @@ async fn served_document_is_the_committed_one_and_declares_bounds_and_statuses()
     assert!(doc["openapi"].as_str().unwrap_or_default().starts_with("3.1"));
     let speed = &doc["components"]["schemas"]["PredictRequest"]["properties"]["initial_speed_kmh"];
     assert_eq!(speed["maximum"], 250.0, "{speed}");
-    assert_eq!(speed["exclusiveMinimum"], 0.0, "{speed}");
+    assert_eq!(speed["minimum"], 1.0, "{speed}");
     assert_eq!(doc["components"]["schemas"]["PredictRequest"]["properties"]["consist"]["minItems"], 1);
     assert_eq!(
         doc["paths"]["/predict/batch"]["post"]["requestBody"]["content"]["application/json"]["schema"]["minItems"],

@@ -61,11 +61,11 @@ pub struct PredictQuery {
     /// Wagon load (default loaded).
     #[param(inline)]
     pub load: Option<Load>,
-    /// Initial speed (km/h), (0, 250].
-    #[param(exclusive_minimum = 0, maximum = 250)]
+    /// Initial speed (km/h), 1–250.
+    #[param(minimum = 1, maximum = 250)]
     pub speed_kmh: f64,
-    /// Constant adhesion μ, (0, 1].
-    #[param(exclusive_minimum = 0, maximum = 1)]
+    /// Constant adhesion μ, 0.01–1.
+    #[param(minimum = 0.01, maximum = 1)]
     pub mu: f64,
     /// Motor type (default ac).
     #[param(inline)]
