@@ -237,6 +237,15 @@ pub enum ArrangementSpec {
     FirstAxle,
 }
 
+impl From<ArrangementSpec> for Arrangement {
+    fn from(a: ArrangementSpec) -> Self {
+        match a {
+            ArrangementSpec::PerAxle => Arrangement::PerAxle,
+            ArrangementSpec::FirstAxle => Arrangement::FirstAxle,
+        }
+    }
+}
+
 /// MRAC gains and design (chapter 5). Every field optional with the dissertation's default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -311,10 +320,7 @@ impl MracSpec {
                 50.0,
             )?,
             zeta: bounded("braking.control.mrac.zeta", self.zeta.unwrap_or(d.zeta), 0.1, 2.0)?,
-            arrangement: match self.arrangement.unwrap_or(ArrangementSpec::PerAxle) {
-                ArrangementSpec::PerAxle => Arrangement::PerAxle,
-                ArrangementSpec::FirstAxle => Arrangement::FirstAxle,
-            },
+            arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
             desired,
             ..d
         })
@@ -354,10 +360,7 @@ impl PidSpec {
                 0.001,
                 1.0,
             )?,
-            arrangement: match self.arrangement.unwrap_or(ArrangementSpec::PerAxle) {
-                ArrangementSpec::PerAxle => Arrangement::PerAxle,
-                ArrangementSpec::FirstAxle => Arrangement::FirstAxle,
-            },
+            arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
             ..d
         })
     }
