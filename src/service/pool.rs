@@ -80,6 +80,16 @@ impl Pool {
     /// [`Admission`], or a batch's share of one) until the job finishes, also when the caller
     /// has gone away.
     pub async fn simulate<G: Send + 'static>(&self, scenario: Scenario, guard: G) -> Result<Prediction, ServiceError> {
+        self.run_job(move |budget| predict(&scenario, budget), guard).await
+    }
+
+    /// Runs `job` on the pool with a fresh budget, containing a panic (answered as an
+    /// internal error, the place freed and the worker kept).
+    async fn run_job<G, F>(&self, job: F, guard: G) -> Result<Prediction, ServiceError>
+    where
+        G: Send + 'static,
+        F: FnOnce(&Budget) -> Result<Prediction, crate::engine::EngineError> + Send + 'static,
+    {
         let (tx, rx) = oneshot::channel();
         let busy = self.busy.clone();
         let simulations = self.simulations.clone();
@@ -92,7 +102,7 @@ impl Pool {
             metrics::counter!(names::SIMULATIONS).increment(1);
             let started = Instant::now();
             let budget = Budget::from_now(budget);
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| predict(&scenario, &budget)));
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job(&budget)));
             let elapsed = started.elapsed();
             let outcome = match &result {
                 Ok(Ok(_)) => "ok",
@@ -153,6 +163,25 @@ impl Pool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_panicking_simulation_is_contained_and_its_place_freed() {
+        let pool = Pool::new(1, 0, Duration::from_secs(5), 1).unwrap();
+        let place = pool.try_admit().unwrap();
+        let r = pool.run_job(|_| panic!("injected fault"), place).await;
+        assert!(matches!(r, Err(ServiceError::Internal(_))), "a panic answers 500");
+        assert_eq!(pool.admitted(), 0, "the place is free again");
+        assert_eq!(pool.busy(), 0);
+        // The worker is still there: the next simulation runs.
+        let s = crate::engine::Scenario::seed_notch(
+            vec![crate::engine::vehicle::VehicleParams::locomotive_sd90mac()],
+            30.0,
+            0.3,
+            1,
+        );
+        let next = pool.simulate(s, pool.try_admit().unwrap()).await;
+        assert!(next.is_ok_and(|p| p.stopped), "the next request is served");
+    }
 
     #[test]
     fn admission_refuses_beyond_capacity_and_frees_on_drop() {
