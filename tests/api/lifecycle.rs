@@ -25,6 +25,37 @@ async fn shutdown_lets_an_in_flight_request_finish() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_under_load_answers_every_admitted_request() {
+    // Two running and two queued simulations (pool of 2, queue of 2) when the shutdown comes:
+    // all four are answered with their prediction.
+    let app = spawn_app_with(|s| {
+        s.pool.threads = 2;
+        s.pool.queue = 2;
+    })
+    .await;
+    let mut in_flight = Vec::new();
+    for wagons in [300, 301, 302, 303] {
+        let (client, url) = (app.client.clone(), app.url("/predict"));
+        in_flight.push(tokio::spawn(async move {
+            let r = client.post(url).json(&slow_request(wagons)).send().await.expect("POST");
+            (r.status().as_u16(), r.json::<serde_json::Value>().await.expect("JSON"))
+        }));
+    }
+    app.wait_busy(2).await;
+    while app.state.pool.admitted() < 4 {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    app.shutdown.shutdown();
+    for t in in_flight {
+        let (status, body) = t.await.expect("task");
+        assert_eq!(status, 200, "{body}");
+        assert_eq!(body["stopped"], true);
+    }
+    let stopped = tokio::time::timeout(Duration::from_secs(60), app.server).await;
+    assert!(matches!(stopped, Ok(Ok(Ok(())))), "server ended cleanly");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn shutdown_does_not_wait_beyond_the_grace_period() {
     let app = spawn_app_with(|s| s.server.shutdown_grace_s = 0.1).await;
     let (client, url) = (app.client.clone(), app.url("/predict"));
