@@ -600,6 +600,8 @@ pub struct PredictRequest {
 pub struct Limits {
     /// Most vehicles in one consist.
     pub max_vehicles: usize,
+    /// Most locomotives in one consist (each carries six axle controllers).
+    pub max_locomotives: usize,
     /// Most trace samples.
     pub max_trace_points: usize,
     /// Most rows in any table.
@@ -608,7 +610,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { max_vehicles: 400, max_trace_points: 100_000, max_table_rows: 10_000 }
+        Self { max_vehicles: 400, max_locomotives: 24, max_trace_points: 100_000, max_table_rows: 10_000 }
     }
 }
 
@@ -793,8 +795,12 @@ impl PredictRequest {
                 return Err(err("consist", format!("at most {} vehicles", limits.max_vehicles)));
             }
         }
-        if !vehicles.iter().any(|v| v.kind == VehicleKind::Locomotive) {
+        let locomotives = vehicles.iter().filter(|v| v.kind == VehicleKind::Locomotive).count();
+        if locomotives == 0 {
             return Err(err("consist", "needs at least one locomotive: only locomotives brake dynamically"));
+        }
+        if locomotives > limits.max_locomotives {
+            return Err(err("consist", format!("at most {} locomotives, got {locomotives}", limits.max_locomotives)));
         }
         let v0 = bounded("initial_speed_kmh", self.initial_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH)?;
 
@@ -1049,6 +1055,9 @@ mod tests {
         let mut v = base();
         v["adhesion"] = serde_json::json!({"by_time_s": [[0, 0.3], [0, 0.2]]});
         assert!(parse(v).unwrap_err().contains("strictly increasing"));
+        let mut v = base();
+        v["consist"] = serde_json::json!([{"preset": "locomotive_sd90mac", "count": 30}]);
+        assert!(parse(v).unwrap_err().contains("at most 24 locomotives"));
     }
 
     #[test]

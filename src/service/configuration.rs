@@ -68,6 +68,8 @@ pub struct LimitSettings {
     pub max_body_bytes: usize,
     /// Most vehicles per consist.
     pub max_vehicles: usize,
+    /// Most locomotives per consist.
+    pub max_locomotives: usize,
     /// Most trace samples.
     pub max_trace_points: usize,
     /// Most rows in a table.
@@ -199,6 +201,9 @@ impl Settings {
         if self.limits.max_vehicles == 0 {
             return invalid("limits.max_vehicles", "must be at least 1");
         }
+        if self.limits.max_locomotives == 0 {
+            return invalid("limits.max_locomotives", "must be at least 1");
+        }
         if self.pool.simulation_budget_ms == 0 {
             return invalid("pool.simulation_budget_ms", "must be at least 1");
         }
@@ -227,6 +232,7 @@ impl Settings {
     pub fn request_limits(&self) -> Limits {
         Limits {
             max_vehicles: self.limits.max_vehicles,
+            max_locomotives: self.limits.max_locomotives,
             max_trace_points: self.limits.max_trace_points,
             max_table_rows: self.limits.max_table_rows,
         }
