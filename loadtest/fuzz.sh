@@ -15,8 +15,6 @@ examples="${2:-30}"
 extra=()
 [ -n "${FUZZ_MAX_TIME:-}" ] && extra+=(--max-time "$FUZZ_MAX_TIME")
 [ -n "${FUZZ_BASELINE_UPDATE:-}" ] && extra+=(--baseline-update)
-base="http://127.0.0.1:${port}"
-bin=target/release/ptc-brake
 venv=target/fuzz-venv
 out=loadtest/out/fuzz
 mkdir -p "$out"
@@ -25,15 +23,8 @@ if [ ! -x "$venv/bin/schemathesis" ]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet --disable-pip-version-check schemathesis
 fi
-[ -x "$bin" ] || cargo build --release --locked
-
-PTC_BRAKE__TELEMETRY__FILTER=warn "$bin" serve --bind "127.0.0.1:${port}" > "$out/server.log" 2>&1 &
-pid=$!
-trap 'kill "$pid" 2>/dev/null || true' EXIT
-for _ in $(seq 1 100); do
-  curl -fsS --max-time 1 "$base/healthz" > /dev/null 2>&1 && break
-  sleep 0.1
-done
+. loadtest/lib.sh
+start_server "$port" "$out/server.log"
 
 status=0
 "$venv/bin/schemathesis" --no-color run "$base/openapi.json" \

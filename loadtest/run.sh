@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Load test of the release server over loopback with wrk: six bounded scenarios, one JSON
+# Load test of the release server over loopback with wrk: seven bounded scenarios, one JSON
 # summary each in loadtest/out/ (plus summary.json with all of them). See loadtest/README.md.
 # Usage: loadtest/run.sh [PORT]   env: DURATION (s per scenario, default 10), SOAK (s, default 60)
 set -euo pipefail
@@ -7,8 +7,6 @@ cd "$(dirname "$0")/.."
 port="${1:-18100}"
 duration="${DURATION:-10}"
 soak="${SOAK:-60}"
-base="http://127.0.0.1:${port}"
-bin=target/release/ptc-brake
 out=loadtest/out
 export LOADTEST_LUA="$PWD/loadtest/lua"
 mkdir -p "$out"
@@ -18,17 +16,9 @@ if ! command -v wrk > /dev/null; then
   # Try the local package lists first; refresh them only if that fails.
   apt-get install -y wrk > /dev/null 2>&1 || { apt-get update > /dev/null && apt-get install -y wrk > /dev/null; }
 fi
-[ -x "$bin" ] || cargo build --release --locked
-
 # Default settings, except request logs at warn (one line per request would be a large file).
-PTC_BRAKE__TELEMETRY__FILTER=warn "$bin" serve --bind "127.0.0.1:${port}" > "$out/server.log" 2>&1 &
-pid=$!
-trap 'kill "$pid" 2>/dev/null || true' EXIT
-for _ in $(seq 1 100); do
-  curl -fsS --max-time 1 "$base/healthz" > /dev/null 2>&1 && break
-  sleep 0.1
-done
-curl -fsS --max-time 5 "$base/healthz" > /dev/null || { echo "server did not start" >&2; cat "$out/server.log" >&2; exit 1; }
+. loadtest/lib.sh
+start_server "$port" "$out/server.log"
 capacity=$(curl -fsS --max-time 5 "$base/readyz" | python3 -c 'import json,sys; print(json.load(sys.stdin)["capacity"])')
 rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$pid/status"; }
 alive() { kill -0 "$pid" 2>/dev/null && curl -fsS --max-time 5 "$base/healthz" > /dev/null; }

@@ -5,16 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 port="${1:-18090}"
-base="http://127.0.0.1:${port}"
-bin=target/release/ptc-brake
-[ -x "$bin" ] || cargo build --release --locked
-"$bin" serve --bind "127.0.0.1:${port}" > /tmp/ptc-brake-smoke.log 2>&1 &
-pid=$!
-trap 'kill "$pid" 2>/dev/null || true' EXIT
-for _ in $(seq 1 100); do
-  curl -fsS "$base/healthz" > /dev/null 2>&1 && break
-  sleep 0.1
-done
+. loadtest/lib.sh
+start_server "$port" /tmp/ptc-brake-smoke.log
 fail() { echo "smoke: $*" >&2; cat /tmp/ptc-brake-smoke.log >&2; exit 1; }
 health=$(curl -fsS --max-time 10 "$base/healthz") || fail "healthz"
 [[ "$health" == *'"ok"'* ]] || fail "healthz: $health"
