@@ -52,14 +52,11 @@ fn mrac_survives_a_fall_from_0_3_to_0_05_where_a_safe_notch_locks() {
         assert!(notch.max_creepage > 0.3, "{motor:?}: the notch's wheels slide");
         // No slide under MRAC: the axle touches the limit for milliseconds and recovers.
         assert!(mrac.adhesion_limit_time_s < 0.25, "{motor:?}: {} s at the limit", mrac.adhesion_limit_time_s);
-        match motor {
-            MotorKind::Ac => assert!(!mrac.wheel_lockup, "AC MRAC must not lock"),
-            // DC at a sixfold instantaneous fall: the 38 kN·m on the axle exceeds the new
-            // adhesion by 30 kN·m, spinning the wheel down at 240 rad/s², 5 % creepage in 6 ms;
-            // the controller cuts the current within 10 ms. The peak sits at the api.md slide
-            // threshold: bound it, and report whether it crossed.
-            MotorKind::Dc => assert!(mrac.max_creepage < 0.06, "DC MRAC creepage {}", mrac.max_creepage),
-        }
+        // The instantaneous sixfold fall leaves the axle's torque above the new adhesion for
+        // the few milliseconds the controller needs (DC: 38 kN·m against about 8): the creepage
+        // rises to a few percent and recovers, below api.md's 5 % slide threshold.
+        assert!(!mrac.wheel_lockup, "{motor:?}: MRAC must not lock (creepage {})", mrac.max_creepage);
+        assert!(mrac.max_creepage < 0.045, "{motor:?}: MRAC creepage {}", mrac.max_creepage);
     }
 }
 

@@ -273,6 +273,13 @@ pub struct MracSpec {
     /// Speed from which the high-speed value holds (km/h). Default 90.
     #[schema(minimum = 0, maximum = 300)]
     pub desired_high_speed_kmh: Option<f64>,
+    /// Initial feedforward gain φ₁, −10–10. Default 1 (the first command is u_c itself).
+    #[schema(minimum = -10, maximum = 10)]
+    pub initial_phi1: Option<f64>,
+    /// Initial feedback gain φ₂, −10–10. Default 1 (negative feedback from the start, so the
+    /// command falls the moment creep saturates).
+    #[schema(minimum = -10, maximum = 10)]
+    pub initial_phi2: Option<f64>,
 }
 
 impl MracSpec {
@@ -322,6 +329,18 @@ impl MracSpec {
             zeta: bounded("braking.control.mrac.zeta", self.zeta.unwrap_or(d.zeta), 0.1, 2.0)?,
             arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
             desired,
+            initial_phi1: bounded(
+                "braking.control.mrac.initial_phi1",
+                self.initial_phi1.unwrap_or(d.initial_phi1),
+                -10.0,
+                10.0,
+            )?,
+            initial_phi2: bounded(
+                "braking.control.mrac.initial_phi2",
+                self.initial_phi2.unwrap_or(d.initial_phi2),
+                -10.0,
+                10.0,
+            )?,
             ..d
         })
     }

@@ -77,7 +77,12 @@ pub struct MracParams {
     pub arrangement: Arrangement,
     /// Initial feedforward gain φ₁ (-). Default 1: the first command is u_c itself.
     pub initial_phi1: f64,
-    /// Initial feedback gain φ₂ (-). Default 0.
+    /// Initial feedback gain φ₂ (-). Default 1. The dissertation gives no initial gains. The MIT
+    /// rule matches the reference model along a whole line of (φ₁, φ₂) pairs, so without
+    /// persistent excitation φ₂ keeps roughly its start. From 0 it drifted to −0.08 on the
+    /// chapter-5 cases, and a negative φ₂ raises the command when creep saturates: at a sixfold
+    /// fall of μ the DC axle then reached 5.08 % creepage (a slide by api.md's rule). From 1 the
+    /// command falls the moment y_p saturates; that case peaks at 4.1 %.
     pub initial_phi2: f64,
     /// Rounding of the saturation corners at u = 0 and 1 (-). Default 0.01.
     pub saturation_rounding: f64,
@@ -92,7 +97,7 @@ impl Default for MracParams {
             desired: DesiredOutput::default(),
             arrangement: Arrangement::PerAxle,
             initial_phi1: 1.0,
-            initial_phi2: 0.0,
+            initial_phi2: 1.0,
             saturation_rounding: 0.01,
         }
     }
