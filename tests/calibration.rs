@@ -18,3 +18,19 @@ fn calibration_curves_agree_across_adhesion() {
     // the weight transfer that changes N during the ramp. Measured 0.043 at the steepest part.
     assert!(s < 0.06, "spread {s}");
 }
+
+#[test]
+fn the_engines_table_is_what_the_procedure_writes() {
+    // The controller's estimated measurement reads y_p through
+    // src/engine/control/calibration_table.csv; regenerate it with
+    // `ptc-brake study calibrate --out DIR` and copy DIR/calibration_table.csv there.
+    use ptc_brake::engine::control::calibration::{CalibrationCurve, TABLE_CSV};
+    let fresh = CalibrationCurve::parse(&ptc_brake::study::calibrate::engine_table().expect("ramps run")).unwrap();
+    let shipped = CalibrationCurve::parse(TABLE_CSV).unwrap();
+    let (a, b): (Vec<_>, Vec<_>) = (fresh.rows().collect(), shipped.rows().collect());
+    assert_eq!(a.len(), b.len(), "row count");
+    for (f, s) in a.iter().zip(&b) {
+        // The CSV keeps 7 significant digits of N/S_T.
+        assert!((f.0 - s.0).abs() <= 1e-6 * s.0 && f.1 == s.1, "fresh {f:?}, shipped {s:?}");
+    }
+}

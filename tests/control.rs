@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use ptc_brake::engine::adhesion::{Adhesion, Interpolation, Table};
 use ptc_brake::engine::brakes::MotorKind;
-use ptc_brake::engine::control::{Arrangement, MracParams, PidParams};
+use ptc_brake::engine::control::{Arrangement, Measurement, MracParams, PidParams, SlopeEstimator};
 use ptc_brake::engine::scenario::Control;
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
@@ -57,6 +57,18 @@ fn mrac_survives_a_fall_from_0_3_to_0_05_where_a_safe_notch_locks() {
         // rises to a few percent and recovers, below api.md's 5 % slide threshold.
         assert!(!mrac.wheel_lockup, "{motor:?}: MRAC must not lock (creepage {})", mrac.max_creepage);
         assert!(mrac.max_creepage < 0.045, "{motor:?}: MRAC creepage {}", mrac.max_creepage);
+        // With the dissertation's measurement (S_T estimated online) too.
+        let estimated =
+            MracParams { measurement: Measurement::Estimated(SlopeEstimator::default()), ..MracParams::default() };
+        let est = run(&four_car(Control::Mrac(estimated), motor, mu_drop()));
+        println!(
+            "{motor:?}: MRAC, estimated measurement: lock-up {} (creepage {:.4}, at limit {:.3} s), {:.0} m",
+            est.wheel_lockup,
+            est.max_creepage,
+            est.adhesion_limit_time_s,
+            est.stopping_distance_m.unwrap()
+        );
+        assert!(!est.wheel_lockup, "{motor:?}: MRAC (estimated) must not lock (creepage {})", est.max_creepage);
     }
 }
 
@@ -108,5 +120,42 @@ fn pid_baseline_on_the_chapter_5_cases() {
         );
         assert_eq!(pid.controller.as_ref().unwrap().law, "pid");
         assert!(!pid.wheel_lockup, "{id}: tuned PID must not slide");
+    }
+}
+
+/// The distance stand-in of chapter 5 with the dissertation's measurement: y_p read through
+/// the N/S_T table with S_T estimated online, against the ideal measurement.
+#[test]
+fn estimated_measurement_holds_the_chapter_5_distance_cases() {
+    for (id, reported) in [("ch5.4.2-dc", 1371.0), ("ch5.4.2-ac", 1415.0)] {
+        let req = &case(id)["request"];
+        let mut s = scenario(req);
+        let ideal = run(&s);
+        s.braking.control = Control::Mrac(MracParams {
+            measurement: Measurement::Estimated(SlopeEstimator::default()),
+            ..MracParams::default()
+        });
+        let p = run(&s);
+        let d = p.stopping_distance_m.unwrap();
+        let c = p.controller.as_ref().unwrap();
+        println!(
+            "{id}: estimated {d:.1} m (ideal {:.1} m, {:+.1} %), lock-up {}, max creepage {:.4}, at limit {:.3} s, tracking RMS {:.4?} (ideal {:.4?}), {} steps (ideal {})",
+            ideal.stopping_distance_m.unwrap(),
+            100.0 * (d / ideal.stopping_distance_m.unwrap() - 1.0),
+            p.wheel_lockup,
+            p.max_creepage,
+            p.adhesion_limit_time_s,
+            c.tracking_rms,
+            ideal.controller.as_ref().unwrap().tracking_rms,
+            p.solver.steps,
+            ideal.solver.steps,
+        );
+        assert_eq!(c.measurement, "estimated");
+        // The case's check: within 10 % of the reported distance, no lock-up, RMS below 0.15.
+        assert!((d / reported - 1.0).abs() < 0.10, "{id}: {d} m against {reported}");
+        assert!(!p.wheel_lockup, "{id}: lock-up");
+        assert!(c.tracking_rms.unwrap() < 0.15, "{id}: tracking {:?}", c.tracking_rms);
+        // What the estimate costs: the controller backs off on what it cannot see.
+        assert!(d >= ideal.stopping_distance_m.unwrap(), "{id}: estimated stops shorter than ideal");
     }
 }

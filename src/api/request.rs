@@ -5,7 +5,7 @@
 use crate::engine::adhesion::{Adhesion, Interpolation, Table};
 use crate::engine::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
 use crate::engine::contact::ContactGeometry;
-use crate::engine::control::{Arrangement, DesiredOutput, MracParams, PidParams};
+use crate::engine::control::{Arrangement, DesiredOutput, Measurement, MracParams, PidParams, SlopeEstimator};
 use crate::engine::coupler::{CouplerLaw, CouplerParams};
 use crate::engine::disturbance::{Disturbance, Target};
 use crate::engine::resistance::ResistanceForm;
@@ -237,6 +237,27 @@ pub enum ArrangementSpec {
     FirstAxle,
 }
 
+/// How an MRAC controller measures its plant output y_p.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasurementSpec {
+    /// The true F_cr/(μN) of the axle (default; no locomotive can measure it, it needs μ).
+    Ideal,
+    /// As the dissertation does: N/S_T through the calibration curve, with S_T estimated
+    /// online from creep torque and creepage. Longer stops (6–7 % on the chapter-5 cases) and
+    /// about 60 times the computation; full fidelity only (the reduced model tracks ideally).
+    Estimated,
+}
+
+impl From<MeasurementSpec> for Measurement {
+    fn from(m: MeasurementSpec) -> Self {
+        match m {
+            MeasurementSpec::Ideal => Measurement::Ideal,
+            MeasurementSpec::Estimated => Measurement::Estimated(SlopeEstimator::default()),
+        }
+    }
+}
+
 impl From<ArrangementSpec> for Arrangement {
     fn from(a: ArrangementSpec) -> Self {
         match a {
@@ -276,6 +297,8 @@ pub struct MracSpec {
     /// Initial feedforward gain φ₁, −10–10. Default 1 (the first command is u_c itself).
     #[schema(minimum = -10, maximum = 10)]
     pub initial_phi1: Option<f64>,
+    /// `ideal` (default) or `estimated`: how the controller measures y_p.
+    pub measurement: Option<MeasurementSpec>,
     /// Initial feedback gain φ₂, −10–10. Default 1 (negative feedback from the start, so the
     /// command falls the moment creep saturates).
     #[schema(minimum = -10, maximum = 10)]
@@ -328,6 +351,7 @@ impl MracSpec {
             )?,
             zeta: bounded("braking.control.mrac.zeta", self.zeta.unwrap_or(d.zeta), 0.1, 2.0)?,
             arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
+            measurement: self.measurement.unwrap_or(MeasurementSpec::Ideal).into(),
             desired,
             initial_phi1: bounded(
                 "braking.control.mrac.initial_phi1",

@@ -364,7 +364,11 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
             Arrangement::FirstAxle => "first_axle",
         }
         .to_string(),
-        measurement: "ideal".to_string(),
+        measurement: match &s.braking.control {
+            Control::Mrac(m) if s.model.fidelity == Fidelity::Full => m.measurement.name(),
+            _ => "ideal",
+        }
+        .to_string(),
         controllers: rec.first.as_ref().map(|o| o.controllers.len()).unwrap_or(0),
         tracking_rms: rec.tracking.first().and_then(rms),
         worst_tracking_rms: rec.tracking.iter().filter_map(rms).reduce(f64::max),
@@ -430,5 +434,9 @@ fn push_sample(tr: &mut Trace, t: f64, o: &Observation) {
         tr.command.push(c.command);
         tr.phi1.push(c.phi1);
         tr.phi2.push(c.phi2);
+        tr.measured_output.push(c.measured_output);
+        if let Some(x) = c.n_over_s_t_per_m {
+            tr.n_over_s_t_per_m.push(x);
+        }
     }
 }

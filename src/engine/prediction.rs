@@ -95,12 +95,17 @@ pub struct Trace {
     pub phi1: Vec<f64>,
     /// MRAC feedback gain φ₂; empty without MRAC.
     pub phi2: Vec<f64>,
+    /// y_p as the first controller reads it (equal to `normalized_creep` with ideal
+    /// measurement); empty without a controller.
+    pub measured_output: Vec<f64>,
+    /// The first controller's estimate of N/S_T (1/m); empty unless it estimates S_T.
+    pub n_over_s_t_per_m: Vec<f64>,
 }
 
 impl Trace {
     /// Every scalar series, for whoever needs to walk them all (the service's cache weighs
     /// entries by their size). Keep in step with the fields above.
-    pub fn scalar_series(&self) -> [&[f64]; 16] {
+    pub fn scalar_series(&self) -> [&[f64]; 18] {
         [
             &self.time_s,
             &self.distance_m,
@@ -118,6 +123,8 @@ impl Trace {
             &self.command,
             &self.phi1,
             &self.phi2,
+            &self.measured_output,
+            &self.n_over_s_t_per_m,
         ]
     }
 }

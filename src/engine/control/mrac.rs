@@ -16,6 +16,7 @@
 //! output and the two filter states) whose rates are the first three rate states
 //! `[ẏ_m, q̇₁, q̇₂, φ₁, φ₂]`.
 
+use super::estimator::Measurement;
 use crate::engine::smooth::{smax, smin};
 
 /// Which axles one controller measures and drives.
@@ -86,6 +87,11 @@ pub struct MracParams {
     pub initial_phi2: f64,
     /// Rounding of the saturation corners at u = 0 and 1 (-). Default 0.01.
     pub saturation_rounding: f64,
+    /// How y_p is measured. Default: ideal (the true F_cr/(μN)). The estimated measurement of
+    /// the dissertation (N/S_T through the calibration curve, S_T estimated online) costs
+    /// 6–7 % of stopping distance and about 60 times the computation on the chapter-5 cases
+    /// (docs/study.md), too slow to be every request's default yet.
+    pub measurement: Measurement,
 }
 
 impl Default for MracParams {
@@ -99,6 +105,7 @@ impl Default for MracParams {
             initial_phi1: 1.0,
             initial_phi2: 1.0,
             saturation_rounding: 0.01,
+            measurement: Measurement::Ideal,
         }
     }
 }

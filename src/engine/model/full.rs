@@ -11,6 +11,8 @@ use crate::engine::adhesion::Adhesion;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{creep_force, CreepForce, Ellipse};
+use crate::engine::control::calibration::CalibrationCurve;
+use crate::engine::control::estimator::{self, Measurement, SlopeEstimator};
 use crate::engine::control::mrac::{var, MracParams};
 use crate::engine::control::{Arrangement, PidParams};
 use crate::engine::coupler::CouplerParams;
@@ -76,7 +78,9 @@ impl Law {
     /// Position-like and rate states per controller.
     fn sizes(&self) -> (usize, usize) {
         match self {
-            Law::Mrac(_) => (3, 5),
+            Law::Mrac(m) => {
+                (3, if matches!(m.measurement, Measurement::Estimated(_)) { 5 + estimator::var::STATES } else { 5 })
+            }
             Law::Pid(_) => (0, 2),
         }
     }
@@ -88,7 +92,8 @@ impl Law {
     }
 }
 
-/// One controller and its states. MRAC: positions [y_m, q₁, q₂], rates [ẏ_m, q̇₁, q̇₂, φ₁, φ₂].
+/// One controller and its states. MRAC: positions [y_m, q₁, q₂], rates [ẏ_m, q̇₁, q̇₂, φ₁, φ₂],
+/// and when it estimates S_T the estimator's filter stages, R and σ (see [`estimator`]).
 /// PID: rates [∫e, filtered y_p].
 #[derive(Clone, Debug)]
 struct Ctrl {
@@ -110,6 +115,8 @@ struct AxleContact {
     cols: [usize; 7],
     d_force: [f64; 7],
     d_norm: [f64; 7],
+    /// ∂N/∂(z_b, θ_b, ż_b, θ̇_b), the columns `cols[3..7]`.
+    d_load: [f64; 4],
 }
 
 /// A controller's command this evaluation, with ∂u_sat/∂y as (column, value).
@@ -138,6 +145,8 @@ pub struct FullModel {
     rate: Vec<usize>,
     audit_off: Option<usize>,
     ellipse: Ellipse,
+    /// The N/S_T calibration curve, when a controller estimates S_T.
+    curve: Option<CalibrationCurve>,
     adhesion: Adhesion,
     track: Track,
     level: bool,
@@ -250,6 +259,12 @@ impl FullModel {
             rate,
             audit_off,
             ellipse: s.model.contact.ellipse(),
+            curve: match &s.braking.control {
+                Control::Mrac(m) if matches!(m.measurement, Measurement::Estimated(_)) => {
+                    Some(CalibrationCurve::shipped())
+                }
+                _ => None,
+            },
             adhesion: s.adhesion.clone(),
             track: s.track.clone(),
             level,
@@ -331,7 +346,8 @@ impl FullModel {
             nl * dr[2],
             nl * dr[3],
         ];
-        AxleContact { n_axle, v, om, mu, cf, cols, d_force, d_norm }
+        let d_load = [kzp, kzp * lam, czp, czp * lam];
+        AxleContact { n_axle, v, om, mu, cf, cols, d_force, d_norm, d_load }
     }
 
     /// Evaluates every controller: rates into the sink, commands returned for the axles.
@@ -389,6 +405,8 @@ impl FullModel {
                     d_usat: expand(&r.d_usat),
                     obs: ControllerObservation {
                         plant_output: z[var::YP],
+                        measured_output: z[var::YP],
+                        n_over_s_t_per_m: None,
                         reference_output: z[var::R],
                         reference_input: z[var::R],
                         command: r.u_sat,
@@ -407,6 +425,19 @@ impl FullModel {
             .iter()
             .map(|k| {
                 let (ac, app, uc, duc) = self.controller_inputs(k, t, y, &m.desired);
+                let r0 = self.cars[k.car].p.wheel_radius_m;
+                let est_off = np + k.u_off + 5;
+                // y_p as the controller reads it, with its partials as (column, value).
+                let (yp, yp_cols, ratio) = match (&m.measurement, &self.curve) {
+                    (Measurement::Estimated(_), Some(curve)) => {
+                        let (x, dx) = SlopeEstimator::ratio(y[est_off + estimator::var::SIGMA], r0);
+                        let (yv, dy) = curve.at(x);
+                        let mut cols = [(est_off + estimator::var::SIGMA, 0.0); 7];
+                        cols[0].1 = dy * dx;
+                        (yv, cols, Some(x))
+                    }
+                    _ => (ac.cf.normalized, std::array::from_fn(|i| (ac.cols[i], ac.d_norm[i])), None),
+                };
                 let mut z = [0.0; var::N];
                 for j in 0..3 {
                     z[j] = y[k.p_off + j];
@@ -415,39 +446,41 @@ impl FullModel {
                     z[3 + j] = y[np + k.u_off + j];
                 }
                 z[var::R] = app * uc;
-                z[var::YP] = ac.cf.normalized;
+                z[var::YP] = yp;
                 let r = m.rates_with(&z, sink.jac.is_some());
-                // Column of each controller variable; R and YP expand through the contact.
+                // Column of each controller variable; R expands through the speed, y_p through
+                // the contact (ideal) or the slope estimate.
                 let col = |v: usize| if v < 3 { k.p_off + v } else { np + k.u_off + (v - 3) };
-                let expand = |d: &[f64; var::N]| -> [(usize, f64); 17] {
-                    let mut out = [(0usize, 0.0); 17];
+                let expand = |d: &[f64; var::N]| -> [(usize, f64); 16] {
+                    let mut out = [(0usize, 0.0); 16];
                     for v in 0..8 {
                         out[v] = (col(v), d[v]);
                     }
-                    out[8] = (ac.cols[0], d[var::R] * app * duc + d[var::YP] * ac.d_norm[0]);
-                    for i in 1..7 {
-                        out[8 + i] = (ac.cols[i], d[var::YP] * ac.d_norm[i]);
+                    out[8] = (ac.cols[0], d[var::R] * app * duc);
+                    for i in 0..7 {
+                        out[9 + i] = (yp_cols[i].0, d[var::YP] * yp_cols[i].1);
                     }
-                    out[15] = (ac.cols[0], 0.0);
-                    out[16] = (ac.cols[0], 0.0);
                     out
                 };
                 for i in 0..5 {
-                    let partials = expand(&r.partials[i]);
-                    sink.apply(&[(k.u_off + i, 1.0)], r.rates[i], &partials[..15]);
+                    sink.apply(&[(k.u_off + i, 1.0)], r.rates[i], &expand(&r.partials[i]));
                 }
                 let du = expand(&r.d_usat);
                 let mut d_usat = [(0usize, 0.0); 10];
                 // u depends on φ₁, φ₂, r and y_p only.
                 d_usat[0] = du[6];
                 d_usat[1] = du[7];
-                d_usat[2..9].copy_from_slice(&du[8..15]);
-                d_usat[9] = (du[8].0, 0.0);
+                d_usat[2..10].copy_from_slice(&du[8..16]);
+                if let Measurement::Estimated(est) = &m.measurement {
+                    self.slope_estimator(est, k, &ac, r0, y, sink);
+                }
                 CtrlOut {
                     u_sat: r.u_sat,
                     d_usat,
                     obs: ControllerObservation {
-                        plant_output: z[var::YP],
+                        plant_output: ac.cf.normalized,
+                        measured_output: yp,
+                        n_over_s_t_per_m: ratio,
                         reference_output: z[var::YM],
                         reference_input: z[var::R],
                         command: r.u_sat,
@@ -458,6 +491,40 @@ impl FullModel {
                 }
             })
             .collect()
+    }
+
+    /// Rates of a controller's S_T estimator (see [`estimator`]) from what the locomotive
+    /// measures on its axle: the creep torque c = τ + I·ω̇ (a disturbance observer on the
+    /// spin equation from the torque the drive applies and the measured wheel speed; taken as
+    /// exact here, its bandwidth being far above the estimator's filter), the creepage from
+    /// wheel and ground speed, and the normal load (undisturbed: the sensor's reading).
+    fn slope_estimator(&self, est: &SlopeEstimator, k: &Ctrl, ac: &AxleContact, r0: f64, y: &[f64], sink: &mut Sink) {
+        use estimator::var::*;
+        let off = self.n_pos + k.u_off + 5;
+        let (xi, dxi_v, dxi_w) = self.creepage(ac.v, ac.om, r0);
+        let mut z = [0.0; N];
+        z[..STATES].copy_from_slice(&y[off..off + STATES]);
+        z[CREEP] = -2.0 * r0 * ac.cf.force_n;
+        z[XI] = xi;
+        z[LOAD] = ac.n_axle;
+        let (rates, d) = if sink.jac.is_some() { est.rates(&z, r0) } else { (est.values(&z, r0), [[0.0; N]; STATES]) };
+        for i in 0..STATES {
+            let di = &d[i];
+            let mut partials = [(0usize, 0.0); STATES + 7 + 2 + 4];
+            for j in 0..STATES {
+                partials[j] = (off + j, di[j]);
+            }
+            for j in 0..7 {
+                partials[STATES + j] = (ac.cols[j], -2.0 * r0 * ac.d_force[j] * di[CREEP]);
+            }
+            let b = STATES + 7;
+            partials[b] = (ac.cols[0], dxi_v * di[XI]);
+            partials[b + 1] = (ac.cols[1], dxi_w * di[XI]);
+            for j in 0..4 {
+                partials[b + 2 + j] = (ac.cols[3 + j], ac.d_load[j] * di[LOAD]);
+            }
+            sink.apply(&[(k.u_off + 5 + i, 1.0)], rates[i], &partials);
+        }
     }
 
     /// Air-brake torque (N·m, opposing rotation) with ∂/∂ω and ∂/∂V.
@@ -842,6 +909,26 @@ impl System for FullModel {
                     for j in 3..5 {
                         a[np + k.u_off + j] = 1e-3 * s;
                     }
+                    if self.curve.is_some() {
+                        // Filtered creep torque (N·m), creepage (about 1e-3), load (N), the mean
+                        // square creepage rate and σ (about 50; 1e-3 of σ is 1e-5 of y_p at the
+                        // target).
+                        use estimator::var::*;
+                        let e = np + k.u_off + 5;
+                        let states = [
+                            (C1, 1.0),
+                            (C2, 1.0),
+                            (X1, 1e-8),
+                            (X2, 1e-8),
+                            (N1, 1.0),
+                            (N2, 1.0),
+                            (R, 1e-6),
+                            (SIGMA, 1e-2),
+                        ];
+                        for (j, tol) in states {
+                            a[e + j] = tol * s;
+                        }
+                    }
                 }
                 Some(Law::Pid(_)) => {
                     // ∫e (s) and the filtered y_p (-).
@@ -930,6 +1017,16 @@ impl TrainModel for FullModel {
             for k in &self.ctrls {
                 y[np + k.u_off + 3] = m.initial_phi1;
                 y[np + k.u_off + 4] = m.initial_phi2;
+                if let Some(curve) = &self.curve {
+                    // No torque, no creep, the wheel rolling at the train's speed, and the
+                    // slope of the linear creep region: the table's first row.
+                    use estimator::var::*;
+                    let r0 = self.cars[k.car].p.wheel_radius_m;
+                    let e = np + k.u_off + 5;
+                    y[e + N1] = self.cars[k.car].n0_n;
+                    y[e + N2] = y[e + N1];
+                    y[e + SIGMA] = 1.0 / (r0 * curve.first_ratio_per_m());
+                }
             }
         }
         y
@@ -1088,9 +1185,15 @@ mod tests {
 
     #[test]
     fn analytic_jacobian_matches_finite_differences_under_mrac() {
-        for arrangement in [Arrangement::PerAxle, Arrangement::FirstAxle] {
+        let estimated = Measurement::Estimated(SlopeEstimator::default());
+        for (arrangement, measurement) in [
+            (Arrangement::PerAxle, Measurement::Ideal),
+            (Arrangement::FirstAxle, Measurement::Ideal),
+            (Arrangement::PerAxle, estimated),
+            (Arrangement::FirstAxle, estimated),
+        ] {
             let mut s = busy_scenario();
-            s.braking.control = Control::Mrac(MracParams { arrangement, ..MracParams::default() });
+            s.braking.control = Control::Mrac(MracParams { arrangement, measurement, ..MracParams::default() });
             s.braking.motor = MotorKind::Ac;
             let m = FullModel::new(&s);
             let mut y = perturbed_state(&m);
@@ -1104,6 +1207,20 @@ mod tests {
                 y[m.n_pos + k.u_off + 2] = 0.03;
                 y[m.n_pos + k.u_off + 3] = 0.9;
                 y[m.n_pos + k.u_off + 4] = 0.1;
+                if m.curve.is_some() {
+                    // An estimator while excited: filters lagging their inputs, σ mid-range.
+                    use estimator::var::*;
+                    let e = m.n_pos + k.u_off + 5;
+                    let c = &m.cars[k.car];
+                    y[e + C1] = 2.0e4;
+                    y[e + C2] = 1.9e4;
+                    y[e + X1] = 4.0e-4;
+                    y[e + X2] = 3.9e-4;
+                    y[e + N1] = c.n0_n * 1.01;
+                    y[e + N2] = c.n0_n;
+                    y[e + R] = 1e-5;
+                    y[e + SIGMA] = 70.0 + i as f64;
+                }
             }
             check_jacobian(&m, &y, 3.0);
         }

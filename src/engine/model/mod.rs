@@ -69,8 +69,12 @@ impl Observation {
 /// One MRAC controller's signals.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ControllerObservation {
-    /// y_p: measured normalized creep force of the controlled axle.
+    /// y_p: the true normalized creep force F_cr/(μN) of the controlled axle.
     pub plant_output: f64,
+    /// y_p as the controller reads it (equal to `plant_output` with ideal measurement).
+    pub measured_output: f64,
+    /// The controller's estimate of N/S_T (1/m), when it estimates.
+    pub n_over_s_t_per_m: Option<f64>,
     /// y_m: reference-model output.
     pub reference_output: f64,
     /// r: desired output u_c(v) times the application envelope.

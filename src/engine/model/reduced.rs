@@ -245,6 +245,8 @@ impl ReducedModel {
                     let ym = y[n + k];
                     o.controllers.push(ControllerObservation {
                         plant_output: fnorm,
+                        measured_output: fnorm,
+                        n_over_s_t_per_m: None,
                         reference_output: ym,
                         reference_input: app * mp.desired.at(v).0,
                         command: if p.kind == VehicleKind::Locomotive {
