@@ -7,7 +7,7 @@
 //! * `reduced_fidelity`: the same for n = 150.
 //! * `mrac_four_car`: 1 locomotive + 3 loaded wagons, 90 km/h, AC motors, per-axle MRAC (the
 //!   default control), at a constant μ = 0.2 and on chapter 5's distance profile
-//!   (case `ch5.4.2-ac`).
+//!   (case `ch5.4.2-ac`); with the estimated measurement in the statistics only.
 //!
 //! Before the timings, `main` prints each scenario's solver statistics (steps, LU
 //! factorizations, states) from one run, so BENCHMARKS.md can put work beside time.
@@ -44,6 +44,19 @@ fn mrac_four_car(profile: &str) -> Scenario {
     if profile == "constant_mu_0.2" {
         s.adhesion = ptc_brake::engine::adhesion::Adhesion::Constant(0.2);
     }
+    s
+}
+
+/// The same with the dissertation's measurement (S_T estimated online): statistics only, a
+/// run takes seconds.
+fn mrac_four_car_estimated(profile: &str) -> Scenario {
+    use ptc_brake::engine::control::{Measurement, MracParams, SlopeEstimator};
+    use ptc_brake::engine::scenario::Control;
+    let mut s = mrac_four_car(profile);
+    s.braking.control = Control::Mrac(MracParams {
+        measurement: Measurement::Estimated(SlopeEstimator::default()),
+        ..MracParams::default()
+    });
     s
 }
 
@@ -102,6 +115,11 @@ fn print_solver_statistics() {
         ("reduced_fidelity 150".into(), train(150, Fidelity::Reduced)),
         ("mrac_four_car_ac constant_mu_0.2".into(), mrac_four_car("constant_mu_0.2")),
         ("mrac_four_car_ac ch5.4.2_distance_profile".into(), mrac_four_car("ch5.4.2_distance_profile")),
+        ("mrac_four_car_ac estimated constant_mu_0.2".into(), mrac_four_car_estimated("constant_mu_0.2")),
+        (
+            "mrac_four_car_ac estimated ch5.4.2_distance_profile".into(),
+            mrac_four_car_estimated("ch5.4.2_distance_profile"),
+        ),
     ];
     println!("| scenario | method | states | steps | rejected | rhs evals | jacobians | LU factorizations | stopping distance (m) | wall time, this run (ms) |");
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
