@@ -168,6 +168,16 @@ impl PredictionCache {
         }
     }
 
+    /// The cached prediction for `key`, if there is one (counted as a hit). A simulation of
+    /// that key still in flight is not waited for: `None`.
+    pub async fn get(&self, key: &str) -> Option<Arc<Prediction>> {
+        let found = self.inner.as_ref()?.get(key).await;
+        if found.is_some() {
+            metrics::counter!(names::CACHE_HITS).increment(1);
+        }
+        found
+    }
+
     /// The cached prediction for `key`, or the result of `compute`, run once however many
     /// callers ask for the same key at the same time. Errors are returned, not cached.
     pub async fn get_or_compute<F, Fut>(

@@ -36,6 +36,10 @@ pub struct Problem {
     /// Dotted path of the offending request field, for 422.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub field: Option<String>,
+    /// Seconds to wait before retrying, for 503 when the pool is full (the `Retry-After`
+    /// header's value; also on a batch item refused for that reason).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub retry_after_s: Option<u64>,
 }
 
 /// Everything a request can fail with.
@@ -133,6 +137,10 @@ impl ServiceError {
             request_id: None,
             field: match self {
                 ServiceError::Invalid(e) => Some(e.field.clone()),
+                _ => None,
+            },
+            retry_after_s: match self {
+                ServiceError::Overloaded { retry_after_s, .. } => Some(*retry_after_s),
                 _ => None,
             },
         }

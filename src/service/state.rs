@@ -1,14 +1,14 @@
 //! Shared application state and the one path every prediction takes: quantize (optional),
 //! validate with the configured limits, look up or run through the cache, simulate on the pool.
 
-use super::cache::{canonical_key, quantize, PredictionCache, SimulatedInputs};
+use super::cache::{canonical_key, quantize, CacheStatus, PredictionCache, SimulatedInputs};
 use super::configuration::Settings;
 use super::error::ServiceError;
 use super::pool::Pool;
 use super::telemetry::names;
 use crate::api::request::Limits;
 use crate::api::PredictRequest;
-use crate::engine::Prediction;
+use crate::engine::{Prediction, Scenario};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -62,15 +62,32 @@ impl AppState {
     }
 
     /// Runs one request to a prediction.
-    pub async fn predict(
-        &self,
-        mut req: PredictRequest,
-        placement: Placement,
-    ) -> Result<PredictionResponse, ServiceError> {
+    pub async fn predict(&self, req: PredictRequest, placement: Placement) -> Result<PredictionResponse, ServiceError> {
+        let prepared = self.prepare(req)?;
+        self.run(prepared, placement).await
+    }
+
+    /// Quantizes (when configured) and validates a request, and computes its cache key: the
+    /// part of [`AppState::predict`] that needs neither the cache nor the pool.
+    pub fn prepare(&self, mut req: PredictRequest) -> Result<Prepared, ServiceError> {
         let q = &self.settings.cache.quantize;
         let simulated_inputs = q.enabled.then(|| quantize(&mut req, q));
         let scenario = req.into_scenario_with(&self.limits)?;
         let key = canonical_key(&scenario);
+        Ok(Prepared { scenario, key, simulated_inputs })
+    }
+
+    /// The answer to a prepared request if the cache already holds it (a hit, counted), without
+    /// taking a pool place or waiting for a simulation in flight.
+    pub async fn cached(&self, prepared: &Prepared) -> Option<PredictionResponse> {
+        let prediction = self.cache.get(&prepared.key).await?;
+        Some(respond(&prediction, Some(CacheStatus::Hit), prepared.simulated_inputs.clone()))
+    }
+
+    /// Answers a prepared request from the cache, from an identical simulation in flight, or by
+    /// simulating it with a place taken as `placement` says.
+    pub async fn run(&self, prepared: Prepared, placement: Placement) -> Result<PredictionResponse, ServiceError> {
+        let Prepared { scenario, key, simulated_inputs } = prepared;
         let (prediction, status) = self
             .cache
             .get_or_compute(key, || async move {
@@ -91,8 +108,30 @@ impl AppState {
                 }
             })
             .await?;
-        let mut prediction = Prediction::clone(&prediction);
-        prediction.cache = status.map(|s| s.as_str().to_string());
-        Ok(PredictionResponse { prediction, simulated_inputs })
+        Ok(respond(&prediction, status, simulated_inputs))
     }
+}
+
+/// A validated request with its cache key, ready to be looked up or simulated.
+pub struct Prepared {
+    scenario: Scenario,
+    key: String,
+    simulated_inputs: Option<SimulatedInputs>,
+}
+
+impl Prepared {
+    /// The canonical cache key.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+fn respond(
+    prediction: &Prediction,
+    status: Option<CacheStatus>,
+    simulated_inputs: Option<SimulatedInputs>,
+) -> PredictionResponse {
+    let mut prediction = prediction.clone();
+    prediction.cache = status.map(|s| s.as_str().to_string());
+    PredictionResponse { prediction, simulated_inputs }
 }

@@ -37,7 +37,7 @@ pub mod names {
     pub const POOL_THREADS: &str = "ptc_brake_pool_threads";
     /// Gauge: worker threads plus queue places.
     pub const POOL_CAPACITY: &str = "ptc_brake_pool_capacity";
-    /// Counter: requests refused with 503.
+    /// Counter: requests and batch items refused with 503.
     pub const SHED: &str = "ptc_brake_shed_total";
 }
 
@@ -96,7 +96,7 @@ fn describe() {
     describe_gauge!(names::POOL_QUEUE_DEPTH, "Admitted simulations waiting for a worker");
     describe_gauge!(names::POOL_THREADS, "Simulation worker threads");
     describe_gauge!(names::POOL_CAPACITY, "Worker threads plus queue places");
-    describe_counter!(names::SHED, "Requests refused with 503 because the pool was full");
+    describe_counter!(names::SHED, "Requests (and batch items) refused with 503 because the pool was full");
 }
 
 /// Middleware: counts requests and records latency by matched route, method and status.

@@ -65,3 +65,89 @@ async fn a_batch_larger_than_the_pool_shares_its_places() {
     assert_eq!(app.simulations(), 4);
     assert_eq!(app.state.pool.admitted(), 0, "places returned");
 }
+
+/// The notch request at another speed (a different cache key).
+fn at_speed(kmh: u32) -> serde_json::Value {
+    let mut r = notch_request();
+    r["initial_speed_kmh"] = json!(kmh);
+    r
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_all_hits_batch_is_served_while_the_pool_is_full() {
+    let app = spawn_app_with(|s| {
+        s.pool.threads = 1;
+        s.pool.queue = 0;
+    })
+    .await;
+    app.predict(&at_speed(40)).await;
+    app.predict(&at_speed(50)).await;
+    let before = app.simulations();
+    // Take the only place, as a running simulation would.
+    let held = app.state.pool.try_admit().expect("the place is free");
+    assert!(app.state.pool.saturated());
+    app.post("/predict", &at_speed(60)).await.problem(503);
+    let a = app.post("/predict/batch", &json!([at_speed(40), at_speed(50), at_speed(40)])).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    for item in a.body.as_array().expect("list") {
+        assert_eq!(item["status"], 200, "{item}");
+        assert_eq!(item["prediction"]["cache"], "hit", "{item}");
+    }
+    assert_eq!(app.simulations(), before, "nothing simulated");
+    assert_eq!(app.state.pool.admitted(), 1, "the batch took no place");
+    drop(held);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_misses_of_a_batch_still_get_places() {
+    // Two places, one held: the batch's hit takes none, its two misses share the free one.
+    let app = spawn_app_with(|s| {
+        s.pool.threads = 1;
+        s.pool.queue = 1;
+    })
+    .await;
+    app.predict(&at_speed(40)).await;
+    let held = app.state.pool.try_admit().expect("a place is free");
+    let before = app.simulations();
+    let a = app.post("/predict/batch", &json!([at_speed(41), at_speed(40), at_speed(42), at_speed(41)])).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    let items = a.body.as_array().expect("list");
+    assert!(items.iter().all(|i| i["status"] == 200), "{}", a.body);
+    assert_eq!(items[1]["prediction"]["cache"], "hit");
+    assert_eq!(items[2]["prediction"]["cache"], "miss");
+    let dup = [&items[0], &items[3]].map(|i| i["prediction"]["cache"].as_str().unwrap_or_default().to_string());
+    assert!(dup.contains(&"miss".to_string()) && dup.contains(&"hit".to_string()), "one ran, one joined: {dup:?}");
+    assert_eq!(app.simulations(), before + 2, "two distinct misses, the duplicate shared one run");
+    assert_eq!(app.state.pool.admitted(), 1, "the batch's place is returned");
+    drop(held);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_pool_refuses_a_batch_s_misses_item_by_item_and_a_batch_of_misses_whole() {
+    let app = spawn_app_with(|s| {
+        s.pool.threads = 1;
+        s.pool.queue = 0;
+        s.pool.retry_after_s = 2;
+    })
+    .await;
+    app.predict(&at_speed(40)).await;
+    let held = app.state.pool.try_admit().expect("the place is free");
+    let bad = json!({"consist": "three wagons"});
+    let a = app.post("/predict/batch", &json!([at_speed(40), at_speed(45), bad])).await;
+    assert_eq!(a.status, 200, "the hit is served: {}", a.body);
+    let items = a.body.as_array().expect("list");
+    let statuses: Vec<u64> = items.iter().map(|i| i["status"].as_u64().unwrap_or(0)).collect();
+    assert_eq!(statuses, [200, 503, 400]);
+    assert_eq!(items[1]["problem"]["type"], "/problems/overloaded");
+    assert_eq!(items[1]["problem"]["retry_after_s"], 2);
+    assert_eq!(items[1]["problem"]["instance"], "/predict/batch#/1");
+    // Nothing could be answered: the batch is refused as a whole, as a single request would be.
+    let a = app.post("/predict/batch", &json!([at_speed(45), at_speed(46)])).await;
+    let p = a.problem(503);
+    assert_eq!(a.headers["retry-after"], "2");
+    assert_eq!(p["retry_after_s"], 2);
+    drop(held);
+    let a = app.post("/predict/batch", &json!([at_speed(45), at_speed(46)])).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    assert_eq!(app.state.pool.admitted(), 0);
+}

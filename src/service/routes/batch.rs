@@ -3,10 +3,11 @@
 use crate::api::{PredictRequest, RequestError};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
-use crate::service::state::{Placement, PredictionResponse, SharedState};
+use crate::service::state::{Placement, PredictionResponse, Prepared, SharedState};
 use axum::extract::State;
 use axum::http::HeaderMap;
 use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
 use std::sync::Arc;
 use tokio::sync::Semaphore;
 use utoipa::ToSchema;
@@ -16,7 +17,8 @@ use utoipa::ToSchema;
 pub struct BatchItem {
     /// Position in the request list, from 0.
     pub index: usize,
-    /// The status this item would have had alone (200, 400, 422, 500, 503, 504).
+    /// The status this item would have had alone (200, 400, 422, 500, 503, 504); 503 when
+    /// the pool was full and the item was not in the cache.
     pub status: u16,
     /// The prediction, when `status` is 200.
     #[serde(skip_serializing_if = "Option::is_none", default)]
@@ -35,9 +37,12 @@ fn item_problem(index: usize, request_id: Option<&str>, e: &ServiceError) -> Bat
     BatchItem { index, status: p.status, prediction: None, problem: Some(p) }
 }
 
-/// Predicts each request of a list. The batch takes as many pool places as it has valid items
-/// (at most the pool's capacity, at least one) at once, or answers 503; its items then share
-/// those places, and cache hits take none.
+/// Predicts each request of a list. Items the cache already holds are answered first and take
+/// no pool place. The misses then take as many places as they have distinct requests (at most
+/// the pool's capacity, at least one) in one step, and share them; if not one place is free,
+/// each miss is answered as it would be alone (from an identical simulation in flight, or a 503
+/// item with `retry_after_s`). The whole batch answers 503 only when it got no prediction at all
+/// because the pool was full.
 #[utoipa::path(
     post,
     path = "/predict/batch",
@@ -52,7 +57,7 @@ fn item_problem(index: usize, request_id: Option<&str>, e: &ServiceError) -> Bat
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Empty list or more items than configured", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
+        (status = 503, description = "Simulation pool full and no item answered from the cache", body = Problem, content_type = "application/problem+json",
             headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
@@ -69,46 +74,70 @@ pub async fn post_batch(
         }));
     }
     let request_id = headers.get("x-request-id").and_then(|v| v.to_str().ok()).map(str::to_string);
-    let parsed: Vec<Result<PredictRequest, ServiceError>> = items
-        .into_iter()
-        .map(|v| serde_json::from_value(v).map_err(|e| ServiceError::BadRequest(format!("JSON body: {e}"))))
-        .collect();
-    let valid = parsed.iter().filter(|r| r.is_ok()).count();
-    let mut out: Vec<Option<BatchItem>> = vec![None; parsed.len()];
-    let mut tasks = tokio::task::JoinSet::new();
-    if valid > 0 {
-        let admission = Arc::new(state.pool.try_admit_up_to(valid)?);
-        let places = Arc::new(Semaphore::new(admission.places()));
-        for (index, r) in parsed.into_iter().enumerate() {
-            match r {
-                Ok(req) => {
-                    let (state, places, admission) = (state.clone(), places.clone(), admission.clone());
-                    tasks.spawn(async move {
-                        let r = state.predict(req, Placement::Reserved(places)).await;
+    let problem = |index: usize, e: &ServiceError| item_problem(index, request_id.as_deref(), e);
+    let mut out: Vec<Option<BatchItem>> = vec![None; items.len()];
+    // Parse and validate every item, and answer what the cache already holds.
+    let mut misses: Vec<(usize, Prepared)> = Vec::new();
+    for (index, v) in items.into_iter().enumerate() {
+        let prepared = serde_json::from_value::<PredictRequest>(v)
+            .map_err(|e| ServiceError::BadRequest(format!("JSON body: {e}")))
+            .and_then(|req| state.prepare(req));
+        match prepared {
+            Err(e) => out[index] = Some(problem(index, &e)),
+            Ok(p) => match state.cached(&p).await {
+                Some(hit) => out[index] = Some(BatchItem { index, status: 200, prediction: Some(hit), problem: None }),
+                None => misses.push((index, p)),
+            },
+        }
+    }
+    let mut shed = None;
+    if !misses.is_empty() {
+        // Identical misses share one simulation, so one place serves them all.
+        let distinct = misses.iter().map(|(_, p)| p.key()).collect::<HashSet<_>>().len();
+        let reservation = match state.pool.try_admit_up_to(distinct) {
+            Ok(admission) => {
+                let places = Arc::new(Semaphore::new(admission.places()));
+                Some((Arc::new(admission), places))
+            }
+            Err(e) => {
+                shed = Some(e);
+                None
+            }
+        };
+        let mut tasks = tokio::task::JoinSet::new();
+        for (index, p) in misses {
+            let state = state.clone();
+            let reservation = reservation.clone();
+            tasks.spawn(async move {
+                let r = match reservation {
+                    Some((admission, places)) => {
+                        let r = state.run(p, Placement::Reserved(places)).await;
                         drop(admission);
-                        (index, r)
-                    });
-                }
-                Err(e) => out[index] = Some(item_problem(index, request_id.as_deref(), &e)),
-            }
+                        r
+                    }
+                    // No place at all: as if alone (joins an identical run in flight, or 503).
+                    None => state.run(p, Placement::Admit).await,
+                };
+                (index, r)
+            });
         }
-    } else {
-        for (index, r) in parsed.into_iter().enumerate() {
-            if let Err(e) = r {
-                out[index] = Some(item_problem(index, request_id.as_deref(), &e));
-            }
+        while let Some(joined) = tasks.join_next().await {
+            let (index, r) = joined.map_err(|e| ServiceError::Internal(format!("batch task: {e}")))?;
+            out[index] = Some(match r {
+                Ok(p) => BatchItem { index, status: 200, prediction: Some(p), problem: None },
+                Err(e) => problem(index, &e),
+            });
         }
     }
-    while let Some(joined) = tasks.join_next().await {
-        let (index, r) = joined.map_err(|e| ServiceError::Internal(format!("batch task: {e}")))?;
-        out[index] = Some(match r {
-            Ok(p) => BatchItem { index, status: 200, prediction: Some(p), problem: None },
-            Err(e) => item_problem(index, request_id.as_deref(), &e),
-        });
-    }
-    out.into_iter()
+    let out = out
+        .into_iter()
         .enumerate()
         .map(|(i, o)| o.ok_or_else(|| ServiceError::Internal(format!("batch item {i} has no result"))))
-        .collect::<Result<Vec<_>, _>>()
-        .map(axum::Json)
+        .collect::<Result<Vec<_>, _>>()?;
+    match shed {
+        // Shed and nothing predicted: the batch as a whole is refused, with Retry-After.
+        // (Its shed items are already counted in `ptc_brake_shed_total`.)
+        Some(e) if out.iter().all(|i| i.prediction.is_none()) => Err(e),
+        _ => Ok(axum::Json(out)),
+    }
 }
