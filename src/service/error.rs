@@ -166,14 +166,25 @@ impl From<EngineError> for ServiceError {
 #[derive(Clone, Debug)]
 pub struct PendingProblem(pub Problem);
 
-impl IntoResponse for ServiceError {
-    fn into_response(self) -> Response {
-        match &self {
+impl ServiceError {
+    /// Logs this error once, at the level it deserves: ERROR for a defect, WARN for shedding
+    /// and timeouts, DEBUG for the client's own mistakes and readiness refusals. This is the
+    /// only log line of a failed request beside the request span's INFO line (the trace
+    /// layer's failure log is off: see [`crate::service::startup::with_layers`]).
+    pub fn log(&self) {
+        match self {
             ServiceError::Internal(d) => tracing::error!(detail = %d, "internal error"),
             ServiceError::SimulationBudget(d) => tracing::warn!(detail = %d, "simulation budget exceeded"),
             ServiceError::Overloaded { .. } => tracing::warn!("shedding: simulation pool full"),
+            ServiceError::RequestTimeout => tracing::warn!("request timed out"),
             other => tracing::debug!(error = %other, "request rejected"),
         }
+    }
+}
+
+impl IntoResponse for ServiceError {
+    fn into_response(self) -> Response {
+        self.log();
         let mut res = self.status().into_response();
         if let ServiceError::Overloaded { retry_after_s, .. } = &self {
             res.headers_mut().insert(RETRY_AFTER, HeaderValue::from(*retry_after_s));
@@ -219,6 +230,8 @@ pub async fn render_problems(req: Request, next: Next) -> Response {
                 StatusCode::GATEWAY_TIMEOUT | StatusCode::REQUEST_TIMEOUT => ServiceError::RequestTimeout,
                 _ => ServiceError::Internal(format!("framework answered {status}")),
             };
+            // Not a ServiceError's response, so not logged yet (e.g. the request timeout).
+            e.log();
             let mut p = e.problem();
             p.status = status.as_u16();
             p

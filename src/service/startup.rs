@@ -67,10 +67,24 @@ pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
     }))
 }
 
-/// The router with every route and layer.
-pub fn router(state: SharedState) -> Router {
-    let body_limit = state.settings.limits.max_body_bytes;
-    let timeout = state.settings.request_timeout();
+/// A handler's panic as a 500: logged once (with the panic's message) by [`ServiceError::log`].
+fn answer_panic(panic: Box<dyn std::any::Any + Send + 'static>) -> axum::response::Response {
+    let message = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("(not a string)");
+    axum::response::IntoResponse::into_response(ServiceError::Internal(format!("a handler panicked: {message}")))
+}
+
+/// Wraps `routes` in the service's layers: request id, the request span and its INFO line,
+/// metrics, problem rendering, panic containment and the whole-request timeout.
+///
+/// The trace layer's failure log is off (`on_failure(())`): every error response is logged
+/// exactly once, by [`ServiceError::log`] (from the handler's error, the panic handler, or
+/// [`render_problems`] for the request timeout), at the level that error deserves,
+/// so a shed request writes one WARN line, not a WARN and an ERROR.
+pub fn with_layers(routes: Router, timeout: std::time::Duration) -> Router {
     let layers = ServiceBuilder::new()
         .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
         .layer(
@@ -79,13 +93,21 @@ pub fn router(state: SharedState) -> Router {
                     let id = req.headers().get("x-request-id").and_then(|v| v.to_str().ok()).unwrap_or("-");
                     tracing::info_span!("request", method = %req.method(), path = %req.uri().path(), request_id = %id)
                 })
-                .on_response(DefaultOnResponse::new().level(tracing::Level::INFO)),
+                .on_response(DefaultOnResponse::new().level(tracing::Level::INFO))
+                .on_failure(()),
         )
         .layer(PropagateRequestIdLayer::x_request_id())
         .layer(from_fn(track_http))
         .layer(from_fn(render_problems))
-        .layer(CatchPanicLayer::new())
+        .layer(CatchPanicLayer::custom(answer_panic))
         .layer(TimeoutLayer::with_status_code(StatusCode::GATEWAY_TIMEOUT, timeout));
+    routes.layer(layers)
+}
+
+/// The router with every route and layer.
+pub fn router(state: SharedState) -> Router {
+    let body_limit = state.settings.limits.max_body_bytes;
+    let timeout = state.settings.request_timeout();
     // Prediction and spacing: behind the optional bearer-token check (a no-op while
     // `auth.tokens` is empty). Everything else stays open.
     let protected = Router::new()
@@ -93,7 +115,7 @@ pub fn router(state: SharedState) -> Router {
         .route("/predict/batch", post(routes::batch::post_batch))
         .route("/spacing", post(routes::spacing::post_spacing))
         .route_layer(from_fn_with_state(state.clone(), require_bearer));
-    Router::new()
+    let routes = Router::new()
         .merge(protected)
         .route("/healthz", get(routes::health::healthz))
         .route("/readyz", get(routes::health::readyz))
@@ -103,8 +125,8 @@ pub fn router(state: SharedState) -> Router {
         .fallback(|| async { ServiceError::NotFound })
         .method_not_allowed_fallback(|| async { ServiceError::MethodNotAllowed })
         .layer(DefaultBodyLimit::max(body_limit))
-        .with_state(state)
-        .layer(layers)
+        .with_state(state);
+    with_layers(routes, timeout)
 }
 
 /// Starts draining: readiness turns false, the listener stops accepting, in-flight requests
@@ -215,5 +237,94 @@ pub async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => tracing::info!("Ctrl-C received"),
         _ = term => tracing::info!("SIGTERM received"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::body::Body;
+    use std::sync::Mutex;
+    use std::time::Duration;
+    use tower::ServiceExt;
+    use tracing_subscriber::layer::{Context, SubscriberExt};
+    use tracing_subscriber::Layer;
+
+    /// Records the level and message of every event.
+    #[derive(Clone, Default)]
+    struct Capture(Arc<Mutex<Vec<(tracing::Level, String)>>>);
+
+    struct Message(String);
+    impl tracing::field::Visit for Message {
+        fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+            if field.name() == "message" {
+                self.0 = format!("{value:?}");
+            }
+        }
+    }
+
+    impl<S: tracing::Subscriber> Layer<S> for Capture {
+        fn on_event(&self, event: &tracing::Event<'_>, _: Context<'_, S>) {
+            let mut m = Message(String::new());
+            event.record(&mut m);
+            if let Ok(mut v) = self.0.lock() {
+                v.push((*event.metadata().level(), m.0));
+            }
+        }
+    }
+
+    /// The WARN and ERROR lines logged while answering one GET of `path`, and its status.
+    async fn warnings_of(path: &str) -> (u16, Vec<(tracing::Level, String)>) {
+        let app = with_layers(
+            Router::new()
+                .route("/shed", get(|| async { ServiceError::Overloaded { capacity: 1, retry_after_s: 1 } }))
+                .route("/internal", get(|| async { ServiceError::Internal("injected".into()) }))
+                .route(
+                    "/panic",
+                    get(|| async {
+                        panic!("injected panic");
+                        #[allow(unreachable_code)]
+                        ()
+                    }),
+                )
+                .route(
+                    "/slow",
+                    get(|| async {
+                        tokio::time::sleep(Duration::from_secs(5)).await;
+                        "late"
+                    }),
+                )
+                .route(
+                    "/invalid",
+                    get(|| async {
+                        ServiceError::Invalid(crate::api::RequestError { field: "f".into(), message: "m".into() })
+                    }),
+                ),
+            Duration::from_millis(50),
+        );
+        let capture = Capture::default();
+        let _guard = tracing::subscriber::set_default(tracing_subscriber::registry().with(capture.clone()));
+        let res = app.oneshot(Request::get(path).body(Body::empty()).expect("request")).await.expect("infallible");
+        let lines = capture.0.lock().map(|v| v.clone()).unwrap_or_default();
+        (res.status().as_u16(), lines.into_iter().filter(|(l, _)| *l <= tracing::Level::WARN).collect())
+    }
+
+    #[tokio::test]
+    async fn each_failed_request_logs_one_line_at_its_own_level() {
+        let (status, lines) = warnings_of("/shed").await;
+        assert_eq!(status, 503);
+        assert_eq!(lines, [(tracing::Level::WARN, "shedding: simulation pool full".to_string())], "{lines:?}");
+        let (status, lines) = warnings_of("/internal").await;
+        assert_eq!(status, 500);
+        assert_eq!(lines, [(tracing::Level::ERROR, "internal error".to_string())], "{lines:?}");
+        let (status, lines) = warnings_of("/panic").await;
+        assert_eq!(status, 500);
+        assert_eq!(lines, [(tracing::Level::ERROR, "internal error".to_string())], "{lines:?}");
+        let (status, lines) = warnings_of("/slow").await;
+        assert_eq!(status, 504);
+        assert_eq!(lines, [(tracing::Level::WARN, "request timed out".to_string())], "{lines:?}");
+        let (status, lines) = warnings_of("/invalid").await;
+        assert_eq!(status, 422);
+        assert!(lines.is_empty(), "a client's mistake is not a warning: {lines:?}");
     }
 }
