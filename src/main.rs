@@ -124,7 +124,12 @@ fn run_serve(config: Option<PathBuf>, bind: Option<String>) -> ExitCode {
         settings.server.bind = b;
     }
     telemetry::init_tracing(&settings.telemetry);
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(settings.http_threads())
+        .thread_name("ptc-http")
+        .enable_all()
+        .build()
+    {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: starting the runtime: {e}");

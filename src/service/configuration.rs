@@ -58,6 +58,8 @@ pub struct ServerSettings {
     pub request_timeout_s: f64,
     /// Bound on draining in-flight requests at shutdown (s).
     pub shutdown_grace_s: f64,
+    /// HTTP (tokio) worker threads; 0 = one per core.
+    pub http_threads: usize,
 }
 
 /// `[limits]`.
@@ -241,9 +243,18 @@ impl Settings {
     /// Worker threads after resolving 0 to the number of cores.
     pub fn worker_threads(&self) -> usize {
         if self.pool.threads == 0 {
-            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+            cores()
         } else {
             self.pool.threads
+        }
+    }
+
+    /// HTTP worker threads after resolving 0 to the number of cores.
+    pub fn http_threads(&self) -> usize {
+        if self.server.http_threads == 0 {
+            cores()
+        } else {
+            self.server.http_threads
         }
     }
 
@@ -261,6 +272,11 @@ impl Settings {
     pub fn simulation_budget(&self) -> Duration {
         Duration::from_millis(self.pool.simulation_budget_ms)
     }
+}
+
+/// Cores available to the process (its CPU affinity mask, e.g. under `taskset`), at least 1.
+fn cores() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
 #[cfg(test)]

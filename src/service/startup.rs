@@ -193,7 +193,7 @@ impl Application {
         let signal = async move {
             let _ = rx.wait_for(|stop| *stop).await;
         };
-        tracing::info!(addr = %self.addr, threads = self.state.pool.threads(), capacity = self.state.pool.capacity(), "listening");
+        tracing::info!(addr = %self.addr, http_threads = self.state.settings.http_threads(), threads = self.state.pool.threads(), capacity = self.state.pool.capacity(), "listening");
         let server = axum::serve(self.listener, app).with_graceful_shutdown(signal).into_future();
         tokio::pin!(server);
         let io = |source| StartupError::Io { context: "serving".into(), source };
