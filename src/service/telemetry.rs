@@ -60,8 +60,16 @@ static RECORDER: OnceLock<Option<PrometheusHandle>> = OnceLock::new();
 const LATENCY_BUCKETS_S: &[f64] =
     &[0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0];
 
+/// How often the recorder's upkeep runs.
+const UPKEEP_INTERVAL: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// The process-wide Prometheus recorder, installed on first use. `None` if another recorder
 /// was installed first (the service then answers `/metrics` with an empty body).
+///
+/// The recorder keeps every histogram sample until its upkeep folds them into the buckets, so
+/// without it memory grows with each request between two scrapes (resident memory grew by
+/// 11.6 MiB over 635,000 unscraped cache hits, about 19 bytes each). A thread of its own (one per process, whatever runtime or
+/// test is running) runs that upkeep every 5 s.
 pub fn metrics_handle() -> Option<PrometheusHandle> {
     RECORDER
         .get_or_init(|| {
@@ -71,6 +79,14 @@ pub fn metrics_handle() -> Option<PrometheusHandle> {
             match b.install_recorder() {
                 Ok(h) => {
                     describe();
+                    let upkeep = h.clone();
+                    let spawned = std::thread::Builder::new().name("ptc-metrics".into()).spawn(move || loop {
+                        std::thread::sleep(UPKEEP_INTERVAL);
+                        upkeep.run_upkeep();
+                    });
+                    if let Err(e) = spawned {
+                        tracing::warn!(error = %e, "metrics upkeep thread not started; /metrics scrapes do it");
+                    }
                     Some(h)
                 }
                 Err(e) => {
