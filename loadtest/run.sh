@@ -131,7 +131,7 @@ for i in range(n):
 json.dump({"requests": n, "client_mean_ms": 1e3 * sum(times) / n, "client_min_ms": 1e3 * min(times)}, sys.stdout)
 PY
   s1=$(sims)
-  scenario sim_bound $((2 * pool_threads)) "$duration" sim.lua "$base" 1
+  scenario sim_bound "${SIM_CONNECTIONS:-$((4 * pool_threads))}" "$duration" sim.lua "$base" 1
   s2=$(sims)
   python3 - "$out/sim_bound.json" "$out/sim_serial.json" "$pool_threads" "$sim_wagons" "$s0" "$s1" "$s2" <<'PY'
 import json, os, sys
