@@ -169,7 +169,7 @@ wanted batch_contended && scenario batch_contended 4 "$duration" batch.lua "$bas
 wanted overload && scenario overload $((4 * capacity)) "$duration" overload.lua "$base"
 # Let the overload's admitted simulations drain before the soak.
 for _ in $(seq 1 300); do
-  [ "$(curl -fsS --max-time 5 "$base/readyz" | python3 -c 'import json,sys; print(json.load(sys.stdin)["busy_slots"])')" = 0 ] && break
+  [ "$(curl -fs --max-time 5 "$base/readyz" | python3 -c 'import json,sys; print(json.load(sys.stdin)["busy_slots"])' 2>/dev/null)" = 0 ] && break
   sleep 0.1
 done
 
