@@ -108,45 +108,56 @@ wanted cache_miss && scenario cache_miss 8 "$duration" miss.lua "$base"
 
 if wanted sim_bound; then
   # Uncached throughput against the engine's own speed. First SIM_SERIAL requests of the
-  # sim_bound kind one at a time on the idle server: the simulation-time histogram's mean over
-  # them is the single-simulation time. Then wrk keeps 2 requests per pool thread in flight
-  # (one wrk thread: its speeds stay unique), and the throughput is compared with
+  # sim_bound kind one at a time on the idle server, each simulation's time read from the
+  # server's own simulation-time histogram (a /metrics scrape before and after each request):
+  # their median is the single-simulation time (a median, so that one request disturbed by
+  # other work on the machine does not move it). Then wrk keeps SIM_CONNECTIONS requests in
+  # flight (one wrk thread: its speeds stay unique), and the throughput is compared with
   # pool_threads / single-simulation time.
   sims() { curl -fsS --max-time 5 "$base/metrics" | awk '$1 ~ /^ptc_brake_simulation_duration_seconds_(sum|count)\{outcome="ok"\}$/ {printf "%s ", $2}'; }
-  s0=$(sims)
   python3 - "$base" "$sim_wagons" "$sim_serial" > "$out/sim_serial.json" <<'PY'
-import json, sys, time, urllib.request
+import json, statistics, sys, time, urllib.request
 base, wagons, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-times = []
+def simulated_s():
+    for line in urllib.request.urlopen(base + "/metrics", timeout=10).read().decode().splitlines():
+        if line.startswith('ptc_brake_simulation_duration_seconds_sum{outcome="ok"}'):
+            return float(line.split()[1])
+    return 0.0
+client, server = [], []
 for i in range(n):
     # Speeds between the 1e-4 km/h grid wrk's requests use: never the same cache key.
     body = {"consist": [{"preset": "locomotive_sd90mac", "count": 1}, {"preset": "wagon_loaded", "count": wagons}],
             "initial_speed_kmh": 54 + (i * 0.37 % 1) + 0.00005, "adhesion": {"constant": 0.3},
             "braking": {"motor": "dc", "control": {"notch": 2}}, "model": {"resistance": "seed"}}
     req = urllib.request.Request(base + "/predict", json.dumps(body).encode(), {"Content-Type": "application/json"})
+    before = simulated_s()
     t0 = time.perf_counter()
     p = json.load(urllib.request.urlopen(req, timeout=60))
-    times.append(time.perf_counter() - t0)
+    client.append(time.perf_counter() - t0)
+    server.append(simulated_s() - before)
     assert p["cache"] == "miss", p["cache"]
-json.dump({"requests": n, "client_mean_ms": 1e3 * sum(times) / n, "client_min_ms": 1e3 * min(times)}, sys.stdout)
+json.dump({"requests": n, "simulation_ms": [1e3 * x for x in server],
+           "median_ms": 1e3 * statistics.median(server), "mean_ms": 1e3 * statistics.mean(server),
+           "client_mean_ms": 1e3 * statistics.mean(client)}, sys.stdout)
 PY
   s1=$(sims)
   scenario sim_bound "${SIM_CONNECTIONS:-$((4 * pool_threads))}" "$duration" sim.lua "$base" 1
   s2=$(sims)
-  python3 - "$out/sim_bound.json" "$out/sim_serial.json" "$pool_threads" "$sim_wagons" "$s0" "$s1" "$s2" <<'PY'
+  python3 - "$out/sim_bound.json" "$out/sim_serial.json" "$pool_threads" "$sim_wagons" "$s1" "$s2" <<'PY'
 import json, os, sys
 path, serial_path, threads, wagons = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-(sum0, n0), (sum1, n1), (sum2, n2) = ([float(x) for x in a.split()] or [0, 0] for a in sys.argv[5:8])
+(sum1, n1), (sum2, n2) = ([float(x) for x in a.split()] or [0, 0] for a in sys.argv[5:7])
 d = json.load(open(path))
 serial = json.load(open(serial_path))
-single_s = (sum1 - sum0) / (n1 - n0)
+single_s = serial["median_ms"] / 1e3
 loaded_s = (sum2 - sum1) / (n2 - n1)
 ideal = threads / single_s
 ok_per_s = d["status"].get("200", 0) / d["duration_s"]
 d.update({
     "consist": f"1 SD90MAC + {wagons} loaded wagons, DC notch 2, mu 0.3, 54-55 km/h, seed resistance",
     "pool_threads": threads, "cores": os.cpu_count(),
-    "serial_requests": serial["requests"], "single_simulation_ms": 1e3 * single_s,
+    "serial_requests": serial["requests"], "single_simulation_ms": serial["median_ms"],
+    "serial_simulation_mean_ms": serial["mean_ms"], "serial_simulation_ms": serial["simulation_ms"],
     "serial_client_mean_ms": serial["client_mean_ms"],
     "loaded_simulation_ms": 1e3 * loaded_s, "simulations_during_load": int(n2 - n1),
     "ideal_requests_per_s": ideal, "ok_requests_per_s": ok_per_s,
@@ -154,10 +165,15 @@ d.update({
     "throughput_ratio": ok_per_s / ideal,
     # How busy the pool was, by the simulation time it actually spent under load.
     "pool_busy_share": ok_per_s * loaded_s / threads,
+    # A simulation does not run faster beside another: the serial pass was slowed by other work.
+    "serial_pass_disturbed": loaded_s < single_s,
 })
 json.dump(d, open(path, "w"), indent=1)
-print(f'   single simulation {1e3 * single_s:.2f} ms (serial, {serial["requests"]} requests), under load '
-      f'{1e3 * loaded_s:.2f} ms; {ok_per_s:.1f} req/s against {ideal:.1f} ideal: ratio {ok_per_s / ideal:.3f}')
+print(f'   single simulation {serial["median_ms"]:.2f} ms (median of {serial["requests"]} serial; mean '
+      f'{serial["mean_ms"]:.2f}), under load {1e3 * loaded_s:.2f} ms; {ok_per_s:.1f} req/s against '
+      f'{ideal:.1f} ideal: ratio {ok_per_s / ideal:.3f}')
+if loaded_s < single_s:
+    print("   the serial pass was disturbed (its median exceeds the loaded mean): ratio not meaningful, run again")
 PY
 fi
 
