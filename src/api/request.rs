@@ -244,8 +244,8 @@ pub enum MeasurementSpec {
     /// The true F_cr/(μN) of the axle (default; no locomotive can measure it, it needs μ).
     Ideal,
     /// As the dissertation does: N/S_T through the calibration curve, with S_T estimated
-    /// online from creep torque and creepage. Longer stops (6–7 % on the chapter-5 cases) and
-    /// about 60 times the computation; full fidelity only (the reduced model tracks ideally).
+    /// online from creep torque and creepage. Longer stops (2–7 % on the chapter-5 cases) and
+    /// 40–190 times the solver steps; full fidelity only (the reduced model tracks ideally).
     Estimated,
 }
 

@@ -88,9 +88,9 @@ pub struct MracParams {
     /// Rounding of the saturation corners at u = 0 and 1 (-). Default 0.01.
     pub saturation_rounding: f64,
     /// How y_p is measured. Default: ideal (the true F_cr/(μN)). The estimated measurement of
-    /// the dissertation (N/S_T through the calibration curve, S_T estimated online) costs
-    /// 6–7 % of stopping distance and about 60 times the computation on the chapter-5 cases
-    /// (docs/study.md), too slow to be every request's default yet.
+    /// the dissertation (N/S_T through the calibration curve, S_T estimated online) lengthens
+    /// the chapter-5 stops by 2–7 % and takes 40–190 times the solver steps (docs/study.md):
+    /// too slow to be every request's default yet.
     pub measurement: Measurement,
 }
 
