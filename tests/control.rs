@@ -124,24 +124,31 @@ fn pid_baseline_on_the_chapter_5_cases() {
 }
 
 /// The distance stand-in of chapter 5 with the dissertation's measurement: y_p read through
-/// the N/S_T table with S_T estimated online, against the ideal measurement.
+/// the N/S_T table with S_T estimated online, against the ideal measurement and against the
+/// default (the same table at the converged slope).
 #[test]
 fn estimated_measurement_holds_the_chapter_5_distance_cases() {
     for (id, reported) in [("ch5.4.2-dc", 1371.0), ("ch5.4.2-ac", 1415.0)] {
         let req = &case(id)["request"];
-        let mut s = scenario(req);
-        let ideal = run(&s);
-        s.braking.control = Control::Mrac(MracParams {
-            measurement: Measurement::Estimated(SlopeEstimator::default()),
-            ..MracParams::default()
-        });
-        let p = run(&s);
-        let d = p.stopping_distance_m.unwrap();
+        let base = scenario(req);
+        let with = |measurement: Measurement| {
+            let mut s = base.clone();
+            s.braking.control = Control::Mrac(MracParams { measurement, ..MracParams::default() });
+            run(&s)
+        };
+        let ideal = with(Measurement::Ideal);
+        let calibrated = run(&base);
+        let p = with(Measurement::Estimated(SlopeEstimator::default()));
+        let (d, di, dc) = (
+            p.stopping_distance_m.unwrap(),
+            ideal.stopping_distance_m.unwrap(),
+            calibrated.stopping_distance_m.unwrap(),
+        );
         let c = p.controller.as_ref().unwrap();
         println!(
-            "{id}: estimated {d:.1} m (ideal {:.1} m, {:+.1} %), lock-up {}, max creepage {:.4}, at limit {:.3} s, tracking RMS {:.4?} (ideal {:.4?}), {} steps (ideal {})",
-            ideal.stopping_distance_m.unwrap(),
-            100.0 * (d / ideal.stopping_distance_m.unwrap() - 1.0),
+            "{id}: estimated {d:.1} m (ideal {di:.1} m, {:+.1} %; calibrated {dc:.1} m, {:+.2} %), lock-up {}, max creepage {:.4}, at limit {:.3} s, tracking RMS {:.4?} (ideal {:.4?}), {} steps (ideal {}, calibrated {})",
+            100.0 * (d / di - 1.0),
+            100.0 * (dc / d - 1.0),
             p.wheel_lockup,
             p.max_creepage,
             p.adhesion_limit_time_s,
@@ -149,13 +156,20 @@ fn estimated_measurement_holds_the_chapter_5_distance_cases() {
             ideal.controller.as_ref().unwrap().tracking_rms,
             p.solver.steps,
             ideal.solver.steps,
+            calibrated.solver.steps,
         );
         assert_eq!(c.measurement, "estimated");
+        assert_eq!(calibrated.controller.as_ref().unwrap().measurement, "calibrated");
         // The case's check: within 10 % of the reported distance, no lock-up, RMS below 0.15.
         assert!((d / reported - 1.0).abs() < 0.10, "{id}: {d} m against {reported}");
         assert!(!p.wheel_lockup, "{id}: lock-up");
         assert!(c.tracking_rms.unwrap() < 0.15, "{id}: tracking {:?}", c.tracking_rms);
-        // What the estimate costs: the controller backs off on what it cannot see.
-        assert!(d >= ideal.stopping_distance_m.unwrap(), "{id}: estimated stops shorter than ideal");
+        // What the table costs: it reads y_p high on the loaded leading axles, and the
+        // controller backs off on what it reads.
+        assert!(d >= di, "{id}: estimated stops shorter than ideal");
+        // The default carries that cost without the estimator: within 1 % of the online
+        // estimate here (measured −0.4 % DC, +0.1 % AC), at the ideal measurement's steps.
+        assert!((dc / d - 1.0).abs() < 0.01, "{id}: calibrated {dc} m against estimated {d} m");
+        assert!(calibrated.solver.steps < 2 * ideal.solver.steps, "{id}: calibrated steps");
     }
 }

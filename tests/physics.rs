@@ -4,8 +4,9 @@
 mod common;
 use common::*;
 use ptc_brake::engine::brakes::{Application, MotorKind};
+use ptc_brake::engine::control::Measurement;
 use ptc_brake::engine::resistance::ResistanceForm;
-use ptc_brake::engine::scenario::{Fidelity, SolverKind, GRAVITY_MPS2};
+use ptc_brake::engine::scenario::{Control, Fidelity, SolverKind, GRAVITY_MPS2};
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
 
@@ -143,7 +144,12 @@ fn reduced_fidelity_within_2_percent_of_full_on_chapters_4_and_5() {
         ["ch4.4-simpack", "ch4.5.1-loaded", "ch4.5.1-empty", "ch4.5.6-five-cars", "ch4.5.6-eight-cars", "ch4.5.4-drag"];
     let chapter_5 = ["ch5.4.2-dc", "ch5.4.2-ac", "ch5.4.1-dc", "ch5.4.1-ac"];
     for id in chapter_4.into_iter().chain(chapter_5) {
-        let s = scenario(&case(id)["request"]);
+        let mut s = scenario(&case(id)["request"]);
+        // The reduced model reads y_p ideally (it has no axle loads to read a slope at); the
+        // full model is compared on the same measurement.
+        if let Control::Mrac(m) = &mut s.braking.control {
+            m.measurement = Measurement::Ideal;
+        }
         let full = distance(&s);
         let mut r = s.clone();
         r.model.fidelity = Fidelity::Reduced;

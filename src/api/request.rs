@@ -241,17 +241,21 @@ pub enum ArrangementSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum MeasurementSpec {
-    /// The true F_cr/(μN) of the axle (default; no locomotive can measure it, it needs μ).
-    Ideal,
-    /// As the dissertation does: N/S_T through the calibration curve, with S_T estimated
-    /// online from creep torque and creepage. Longer stops (2–7 % on the chapter-5 cases) and
-    /// 40–190 times the solver steps; full fidelity only (the reduced model tracks ideally).
+    /// Default. The dissertation's reading: N/S_T through the calibration curve, with S_T the
+    /// axle's own torque/creep slope at its operating point (what the online estimate converges
+    /// to). Carries the curve's load error at the ideal measurement's cost.
+    Calibrated,
+    /// The same curve with S_T estimated online from creep torque and creepage, transients
+    /// included. MRAC only; 40–190 times the solver steps.
     Estimated,
+    /// The true F_cr/(μN) of the axle (no locomotive can measure it, it needs μ).
+    Ideal,
 }
 
 impl From<MeasurementSpec> for Measurement {
     fn from(m: MeasurementSpec) -> Self {
         match m {
+            MeasurementSpec::Calibrated => Measurement::Calibrated,
             MeasurementSpec::Ideal => Measurement::Ideal,
             MeasurementSpec::Estimated => Measurement::Estimated(SlopeEstimator::default()),
         }
@@ -297,7 +301,8 @@ pub struct MracSpec {
     /// Initial feedforward gain φ₁, −10–10. Default 1 (the first command is u_c itself).
     #[schema(minimum = -10, maximum = 10)]
     pub initial_phi1: Option<f64>,
-    /// `ideal` (default) or `estimated`: how the controller measures y_p.
+    /// `calibrated` (default), `estimated` or `ideal`: how the controller measures y_p. The
+    /// reduced model reads y_p ideally whatever is asked.
     pub measurement: Option<MeasurementSpec>,
     /// Initial feedback gain φ₂, −10–10. Default 1 (negative feedback from the start, so the
     /// command falls the moment creep saturates).
@@ -351,7 +356,7 @@ impl MracSpec {
             )?,
             zeta: bounded("braking.control.mrac.zeta", self.zeta.unwrap_or(d.zeta), 0.1, 2.0)?,
             arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
-            measurement: self.measurement.unwrap_or(MeasurementSpec::Ideal).into(),
+            measurement: self.measurement.unwrap_or(MeasurementSpec::Calibrated).into(),
             desired,
             initial_phi1: bounded(
                 "braking.control.mrac.initial_phi1",
@@ -388,6 +393,8 @@ pub struct PidSpec {
     pub derivative_filter_s: Option<f64>,
     /// `per_axle` (default) or `first_axle`.
     pub arrangement: Option<ArrangementSpec>,
+    /// `calibrated` (default) or `ideal`: the same measured output as the MRAC's.
+    pub measurement: Option<MeasurementSpec>,
 }
 
 impl PidSpec {
@@ -404,6 +411,15 @@ impl PidSpec {
                 1.0,
             )?,
             arrangement: self.arrangement.unwrap_or(ArrangementSpec::PerAxle).into(),
+            measurement: match self.measurement.unwrap_or(MeasurementSpec::Calibrated) {
+                MeasurementSpec::Estimated => {
+                    return Err(err(
+                        "braking.control.pid.measurement",
+                        "the PID reads `calibrated` or `ideal`; `estimated` (online S_T) is an MRAC option",
+                    ))
+                }
+                m => m.into(),
+            },
             ..d
         })
     }

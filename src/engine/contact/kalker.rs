@@ -102,6 +102,36 @@ pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64)
     }
 }
 
+/// The torque/creep slope of one wheel's contact: `g = |∂F_cr/∂ξ| = k·f'(τ)` (N per unit
+/// creepage), what S_T = dτ/dξ (eq 5.3) measures at a fixed μ and load, with its partials
+/// in ξ, the wheel load N and μ. f''(τ) = −3√(1 − τ²) is continuous and zero at τ = 1, so
+/// the slope falls smoothly to zero at saturation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CreepSlope {
+    /// g (N per unit creepage).
+    pub slope_n: f64,
+    /// ∂g/∂ξ (N).
+    pub d_creepage: f64,
+    /// ∂g/∂N (per unit creepage).
+    pub d_load: f64,
+    /// ∂g/∂μ (N per unit creepage).
+    pub d_mu: f64,
+}
+
+/// [`CreepSlope`] at creepage ξ, wheel normal load N (N) and adhesion μ.
+pub fn creep_slope(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64) -> CreepSlope {
+    let n = wheel_load_n.max(1.0);
+    let c = n.cbrt();
+    let k = ellipse.creep_stiffness_per_load23 * c * c;
+    let tau = k * creepage.abs() / (mu * n);
+    let (_, df) = normalized_creep(tau);
+    let ddf = if tau >= 1.0 { 0.0 } else { -3.0 * (1.0 - tau * tau).sqrt() };
+    let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };
+    // τ ∝ |ξ|·N^(−1/3)/μ and k ∝ N^(2/3).
+    let d_n = if wheel_load_n < 1.0 { 0.0 } else { (2.0 / 3.0) * k / n * df - k * ddf * tau / (3.0 * n) };
+    CreepSlope { slope_n: k * df, d_creepage: k * ddf * sign * k / (mu * n), d_load: d_n, d_mu: -k * ddf * tau / mu }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,5 +193,26 @@ mod tests {
         let c = creep_force(&e, 0.5, 150e3, 0.25);
         assert!((c.force_n + 0.25 * 150e3).abs() < 1e-6);
         assert_eq!(c.normalized, 1.0);
+    }
+
+    #[test]
+    fn creep_slope_is_the_force_slope_with_its_partials() {
+        let e = ContactGeometry::default().ellipse();
+        for &(xi, n, mu) in &[(0.001, 150e3, 0.3), (0.004, 120e3, 0.2), (-0.002, 160e3, 0.4), (0.006, 150e3, 0.1)] {
+            let g = creep_slope(&e, xi, n, mu);
+            assert!((g.slope_n + creep_force(&e, xi, n, mu).d_force_d_creepage).abs() <= 1e-9 * g.slope_n);
+            // Central differences; tolerance 1e-5 relative (the steps keep truncation and
+            // rounding both near 1e-8).
+            let fd = |a: CreepSlope, b: CreepSlope, h: f64| (a.slope_n - b.slope_n) / (2.0 * h);
+            let (hx, hn, hm) = (1e-8, 1.0, 1e-7);
+            let dx = fd(creep_slope(&e, xi + hx, n, mu), creep_slope(&e, xi - hx, n, mu), hx);
+            let dn = fd(creep_slope(&e, xi, n + hn, mu), creep_slope(&e, xi, n - hn, mu), hn);
+            let dm = fd(creep_slope(&e, xi, n, mu + hm), creep_slope(&e, xi, n, mu - hm), hm);
+            assert!((dx - g.d_creepage).abs() <= 1e-5 * dx.abs().max(1.0), "ξ: {dx} vs {}", g.d_creepage);
+            assert!((dn - g.d_load).abs() <= 1e-5 * dn.abs().max(1e-3), "N: {dn} vs {}", g.d_load);
+            assert!((dm - g.d_mu).abs() <= 1e-5 * dm.abs().max(1.0), "μ: {dm} vs {}", g.d_mu);
+        }
+        // Saturated: no slope left.
+        assert_eq!(creep_slope(&e, 0.5, 150e3, 0.1).slope_n, 0.0);
     }
 }

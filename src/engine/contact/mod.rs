@@ -4,7 +4,7 @@ pub mod hertz;
 pub mod kalker;
 
 pub use hertz::{ContactGeometry, Ellipse};
-pub use kalker::{creep_force, normalized_creep, CreepForce};
+pub use kalker::{creep_force, creep_slope, normalized_creep, CreepForce, CreepSlope};
 
 /// Linear interpolation in a table sorted by its first column; clamps at the ends.
 pub(crate) fn interp(table: &[(f64, f64)], x: f64) -> f64 {

@@ -50,20 +50,33 @@ impl Default for SlopeEstimator {
 /// How a controller measures its plant output y_p.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Measurement {
+    /// The dissertation's reading, N/S_T through the calibration curve, with S_T the axle's
+    /// own torque/creep slope at its operating point: what the online estimate converges to
+    /// while the creepage moves. It carries the curve's error (the curve depends on the load
+    /// as N^(1/3), and weight transfer moves each axle off the load it was calibrated at)
+    /// without the estimator's transients. The default: on the chapter-5 cases it stops within
+    /// 0.1–1.6 % of the online estimate at the ideal measurement's cost (docs/study.md).
+    Calibrated,
     /// As the dissertation does: N/S_T through the calibration curve, S_T estimated online.
     Estimated(SlopeEstimator),
     /// The true F_cr/(μN) of the axle, which no locomotive can measure (it needs μ): the
-    /// yardstick for what the estimate costs.
+    /// yardstick for what the measurement costs.
     Ideal,
 }
 
 impl Measurement {
-    /// The name reported in a prediction: `estimated` or `ideal`.
+    /// The name reported in a prediction: `calibrated`, `estimated` or `ideal`.
     pub fn name(&self) -> &'static str {
         match self {
+            Measurement::Calibrated => "calibrated",
             Measurement::Estimated(_) => "estimated",
             Measurement::Ideal => "ideal",
         }
+    }
+
+    /// Whether y_p is read through the calibration curve.
+    pub fn uses_curve(&self) -> bool {
+        !matches!(self, Measurement::Ideal)
     }
 }
 

@@ -87,10 +87,10 @@ pub struct MracParams {
     pub initial_phi2: f64,
     /// Rounding of the saturation corners at u = 0 and 1 (-). Default 0.01.
     pub saturation_rounding: f64,
-    /// How y_p is measured. Default: ideal (the true F_cr/(μN)). The estimated measurement of
-    /// the dissertation (N/S_T through the calibration curve, S_T estimated online) lengthens
-    /// the chapter-5 stops by 2–7 % and takes 40–190 times the solver steps (docs/study.md):
-    /// too slow to be every request's default yet.
+    /// How y_p is measured. Default: calibrated (N/S_T through the calibration curve with the
+    /// axle's own torque/creep slope, see [`Measurement::Calibrated`]). `Estimated` adds the
+    /// online S_T estimate and its transients at 40–190 times the solver steps; `Ideal` reads
+    /// the true F_cr/(μN), which no locomotive can (docs/study.md).
     pub measurement: Measurement,
 }
 
@@ -105,7 +105,7 @@ impl Default for MracParams {
             initial_phi1: 1.0,
             initial_phi2: 1.0,
             saturation_rounding: 0.01,
-            measurement: Measurement::Ideal,
+            measurement: Measurement::Calibrated,
         }
     }
 }

@@ -13,6 +13,7 @@
 //! below 3 % creepage with tracking RMS 0.005–0.010, and K_i = 200 gains little more while
 //! pushing the loop bandwidth towards the wheel's own dynamics.
 
+use super::estimator::Measurement;
 use super::mrac::{Arrangement, DesiredOutput};
 
 /// PID gains.
@@ -32,6 +33,10 @@ pub struct PidParams {
     pub arrangement: Arrangement,
     /// Rounding of the saturation corners (-). Default 0.01.
     pub saturation_rounding: f64,
+    /// How y_p is measured: as the MRAC's default ([`Measurement::Calibrated`]) or ideal.
+    /// The PID has no estimator states; `Estimated` reads as `Calibrated` (the request layer
+    /// refuses it).
+    pub measurement: Measurement,
 }
 
 impl Default for PidParams {
@@ -44,6 +49,7 @@ impl Default for PidParams {
             desired: DesiredOutput::default(),
             arrangement: Arrangement::PerAxle,
             saturation_rounding: 0.01,
+            measurement: Measurement::Calibrated,
         }
     }
 }

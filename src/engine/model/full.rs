@@ -10,7 +10,7 @@ use super::{ControllerObservation, Observation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::MotorKind;
-use crate::engine::contact::{creep_force, CreepForce, Ellipse};
+use crate::engine::contact::{creep_force, creep_slope, CreepForce, Ellipse};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::estimator::{self, Measurement, SlopeEstimator};
 use crate::engine::control::mrac::{var, MracParams};
@@ -260,7 +260,9 @@ impl FullModel {
             audit_off,
             ellipse: s.model.contact.ellipse(),
             curve: match &s.braking.control {
-                Control::Mrac(m) if matches!(m.measurement, Measurement::Estimated(_)) => {
+                Control::Mrac(MracParams { measurement, .. }) | Control::Pid(PidParams { measurement, .. })
+                    if measurement.uses_curve() =>
+                {
                     Some(CalibrationCurve::shipped())
                 }
                 _ => None,
@@ -275,6 +277,11 @@ impl FullModel {
             momentum,
             breakpoints,
         }
+    }
+
+    /// Whether the controllers carry S_T estimator states.
+    fn estimates_slope(&self) -> bool {
+        matches!(&self.law, Some(Law::Mrac(m)) if matches!(m.measurement, Measurement::Estimated(_)))
     }
 
     fn v_low(&self) -> f64 {
@@ -384,15 +391,18 @@ impl FullModel {
                 z[var::I] = y[np + k.u_off];
                 z[var::Q] = y[np + k.u_off + 1];
                 z[var::R] = app * uc;
-                z[var::YP] = ac.cf.normalized;
+                let r0 = self.cars[k.car].p.wheel_radius_m;
+                let (yp, yp_cols, ratio) = self.measured_output(&p.measurement, &ac, t, r0);
+                z[var::YP] = yp;
                 let r = p.rates_with(&z, sink.jac.is_some());
+                // The measured output's columns are the contact's (ideal or calibrated).
                 let expand = |d: &[f64; var::N]| -> [(usize, f64); 10] {
                     let mut out = [(0usize, 0.0); 10];
                     out[0] = (np + k.u_off, d[var::I]);
                     out[1] = (np + k.u_off + 1, d[var::Q]);
-                    out[2] = (ac.cols[0], d[var::R] * app * duc + d[var::YP] * ac.d_norm[0]);
+                    out[2] = (ac.cols[0], d[var::R] * app * duc + d[var::YP] * yp_cols[0].1);
                     for i in 1..7 {
-                        out[2 + i] = (ac.cols[i], d[var::YP] * ac.d_norm[i]);
+                        out[2 + i] = (yp_cols[i].0, d[var::YP] * yp_cols[i].1);
                     }
                     out[9] = (ac.cols[0], 0.0);
                     out
@@ -404,9 +414,9 @@ impl FullModel {
                     u_sat: r.u_sat,
                     d_usat: expand(&r.d_usat),
                     obs: ControllerObservation {
-                        plant_output: z[var::YP],
-                        measured_output: z[var::YP],
-                        n_over_s_t_per_m: None,
+                        plant_output: ac.cf.normalized,
+                        measured_output: yp,
+                        n_over_s_t_per_m: ratio,
                         reference_output: z[var::R],
                         reference_input: z[var::R],
                         command: r.u_sat,
@@ -436,7 +446,7 @@ impl FullModel {
                         cols[0].1 = dy * dx;
                         (yv, cols, Some(x))
                     }
-                    _ => (ac.cf.normalized, std::array::from_fn(|i| (ac.cols[i], ac.d_norm[i])), None),
+                    _ => self.measured_output(&m.measurement, &ac, t, r0),
                 };
                 let mut z = [0.0; var::N];
                 for j in 0..3 {
@@ -491,6 +501,43 @@ impl FullModel {
                 }
             })
             .collect()
+    }
+
+    /// y_p as a controller without estimator states reads it, with its partials as (column of
+    /// y, value) over the contact's columns, and N/S_T when read through the curve.
+    ///
+    /// Calibrated: S_T is the axle's torque/creep slope at its operating point,
+    /// `σ = d(c/(N·r₀))/dξ = 2·g/N` for the two wheels' slope g at the contact's load and μ
+    /// (the creepage disturbance scales the slope the sensors see), and N the undisturbed
+    /// axle load the locomotive measures.
+    fn measured_output(
+        &self,
+        meas: &Measurement,
+        ac: &AxleContact,
+        t: f64,
+        r0: f64,
+    ) -> (f64, [(usize, f64); 7], Option<f64>) {
+        let curve = match (meas, &self.curve) {
+            (Measurement::Calibrated, Some(curve)) => curve,
+            _ => return (ac.cf.normalized, std::array::from_fn(|i| (ac.cols[i], ac.d_norm[i])), None),
+        };
+        let (fx, fn_) = (self.dist(Target::LongitudinalCreepage, t), self.dist(Target::NormalLoad, t));
+        let (xi, dxi_v, dxi_w) = self.creepage(ac.v, ac.om, r0);
+        let g = creep_slope(&self.ellipse, fx * xi, 0.5 * fn_ * ac.n_axle, ac.mu.mu);
+        let n = ac.n_axle;
+        let sigma = 2.0 * fx * g.slope_n / n;
+        let (x, dx) = SlopeEstimator::ratio(sigma, r0);
+        let (yv, dy) = curve.at(x);
+        // ∂σ/∂column: creepage (V, ω), μ (V, position) and load (the suspension columns).
+        let a = 2.0 * fx / n;
+        let mut ds = [0.0; 7];
+        ds[0] = a * (g.d_creepage * fx * dxi_v + g.d_mu * ac.mu.d_speed);
+        ds[1] = a * g.d_creepage * fx * dxi_w;
+        ds[2] = a * g.d_mu * ac.mu.d_position;
+        for j in 0..4 {
+            ds[3 + j] = a * g.d_load * 0.5 * fn_ * ac.d_load[j] - sigma / n * ac.d_load[j];
+        }
+        (yv, std::array::from_fn(|i| (ac.cols[i], dy * dx * ds[i])), Some(x))
     }
 
     /// Rates of a controller's S_T estimator (see [`estimator`]) from what the locomotive
@@ -909,7 +956,7 @@ impl System for FullModel {
                     for j in 3..5 {
                         a[np + k.u_off + j] = 1e-3 * s;
                     }
-                    if self.curve.is_some() {
+                    if self.estimates_slope() {
                         // Filtered creep torque (N·m), creepage (about 1e-3), load (N), the mean
                         // square creepage rate and σ (about 50; 1e-3 of σ is 1e-5 of y_p at the
                         // target).
@@ -1017,7 +1064,7 @@ impl TrainModel for FullModel {
             for k in &self.ctrls {
                 y[np + k.u_off + 3] = m.initial_phi1;
                 y[np + k.u_off + 4] = m.initial_phi2;
-                if let Some(curve) = &self.curve {
+                if let (Some(curve), true) = (&self.curve, self.estimates_slope()) {
                     // No torque, no creep, the wheel rolling at the train's speed, and the
                     // slope of the linear creep region: the table's first row.
                     use estimator::var::*;
@@ -1191,6 +1238,8 @@ mod tests {
             (Arrangement::FirstAxle, Measurement::Ideal),
             (Arrangement::PerAxle, estimated),
             (Arrangement::FirstAxle, estimated),
+            (Arrangement::PerAxle, Measurement::Calibrated),
+            (Arrangement::FirstAxle, Measurement::Calibrated),
         ] {
             let mut s = busy_scenario();
             s.braking.control = Control::Mrac(MracParams { arrangement, measurement, ..MracParams::default() });
@@ -1207,7 +1256,7 @@ mod tests {
                 y[m.n_pos + k.u_off + 2] = 0.03;
                 y[m.n_pos + k.u_off + 3] = 0.9;
                 y[m.n_pos + k.u_off + 4] = 0.1;
-                if m.curve.is_some() {
+                if m.estimates_slope() {
                     // An estimator while excited: filters lagging their inputs, σ mid-range.
                     use estimator::var::*;
                     let e = m.n_pos + k.u_off + 5;
@@ -1221,6 +1270,21 @@ mod tests {
                     y[e + R] = 1e-5;
                     y[e + SIGMA] = 70.0 + i as f64;
                 }
+            }
+            check_jacobian(&m, &y, 3.0);
+        }
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences_under_pid() {
+        for measurement in [Measurement::Ideal, Measurement::Calibrated] {
+            let mut s = busy_scenario();
+            s.braking.control = Control::Pid(PidParams { measurement, ..PidParams::default() });
+            let m = FullModel::new(&s);
+            let mut y = perturbed_state(&m);
+            for k in &m.ctrls {
+                y[m.n_pos + k.u_off] = 0.004;
+                y[m.n_pos + k.u_off + 1] = 0.3;
             }
             check_jacobian(&m, &y, 3.0);
         }
