@@ -6,8 +6,9 @@
 //! * `full_fidelity`: 1 locomotive + n − 1 loaded wagons, 54 km/h, notch 2, n = 4, 30, 150.
 //! * `reduced_fidelity`: the same for n = 150.
 //! * `mrac_four_car`: 1 locomotive + 3 loaded wagons, 90 km/h, AC motors, per-axle MRAC (the
-//!   default control), at a constant μ = 0.2 and on chapter 5's distance profile
-//!   (case `ch5.4.2-ac`); with the estimated measurement in the statistics only.
+//!   default control, calibrated measurement), at a constant μ = 0.2 and on chapter 5's
+//!   distance profile (case `ch5.4.2-ac`); `mrac_four_car_ac_ideal` the same with the ideal
+//!   measurement as the baseline; the estimated measurement in the statistics only.
 //!
 //! Before the timings, `main` prints each scenario's solver statistics (steps, LU
 //! factorizations, states) from one run, so BENCHMARKS.md can put work beside time.
@@ -47,17 +48,19 @@ fn mrac_four_car(profile: &str) -> Scenario {
     s
 }
 
-/// The same with the dissertation's measurement (S_T estimated online): statistics only, a
-/// run takes seconds.
-fn mrac_four_car_estimated(profile: &str) -> Scenario {
-    use ptc_brake::engine::control::{Measurement, MracParams, SlopeEstimator};
+/// The same with another measurement of y_p than the default (calibrated).
+fn mrac_four_car_measured(profile: &str, measurement: ptc_brake::engine::control::Measurement) -> Scenario {
+    use ptc_brake::engine::control::MracParams;
     use ptc_brake::engine::scenario::Control;
     let mut s = mrac_four_car(profile);
-    s.braking.control = Control::Mrac(MracParams {
-        measurement: Measurement::Estimated(SlopeEstimator::default()),
-        ..MracParams::default()
-    });
+    s.braking.control = Control::Mrac(MracParams { measurement, ..MracParams::default() });
     s
+}
+
+/// With S_T estimated online: statistics only, a run takes seconds.
+fn mrac_four_car_estimated(profile: &str) -> Scenario {
+    use ptc_brake::engine::control::{Measurement, SlopeEstimator};
+    mrac_four_car_measured(profile, Measurement::Estimated(SlopeEstimator::default()))
 }
 
 /// 1 locomotive + `vehicles` − 1 loaded wagons, 54 km/h, μ 0.4, DC notch 2.
@@ -104,6 +107,13 @@ fn mrac_four_car_ac(b: Bencher, profile: &str) {
     b.bench(|| run(&s));
 }
 
+/// The baseline of the row above in the same run: the ideal measurement (true F_cr/(μN)).
+#[divan::bench(args = ["constant_mu_0.2", "ch5.4.2_distance_profile"], sample_count = 10, sample_size = 1)]
+fn mrac_four_car_ac_ideal(b: Bencher, profile: &str) {
+    let s = mrac_four_car_measured(profile, ptc_brake::engine::control::Measurement::Ideal);
+    b.bench(|| run(&s));
+}
+
 /// One run of each scenario, its solver statistics printed as a Markdown table.
 fn print_solver_statistics() {
     let scenarios: Vec<(String, Scenario)> = vec![
@@ -115,6 +125,14 @@ fn print_solver_statistics() {
         ("reduced_fidelity 150".into(), train(150, Fidelity::Reduced)),
         ("mrac_four_car_ac constant_mu_0.2".into(), mrac_four_car("constant_mu_0.2")),
         ("mrac_four_car_ac ch5.4.2_distance_profile".into(), mrac_four_car("ch5.4.2_distance_profile")),
+        (
+            "mrac_four_car_ac_ideal constant_mu_0.2".into(),
+            mrac_four_car_measured("constant_mu_0.2", ptc_brake::engine::control::Measurement::Ideal),
+        ),
+        (
+            "mrac_four_car_ac_ideal ch5.4.2_distance_profile".into(),
+            mrac_four_car_measured("ch5.4.2_distance_profile", ptc_brake::engine::control::Measurement::Ideal),
+        ),
         ("mrac_four_car_ac estimated constant_mu_0.2".into(), mrac_four_car_estimated("constant_mu_0.2")),
         (
             "mrac_four_car_ac estimated ch5.4.2_distance_profile".into(),

@@ -119,6 +119,9 @@ fn pid_baseline_on_the_chapter_5_cases() {
             pid.controller.as_ref().unwrap().tracking_rms
         );
         assert_eq!(pid.controller.as_ref().unwrap().law, "pid");
+        // Both read y_p the same way: through the table at the axle's slope.
+        assert_eq!(pid.controller.as_ref().unwrap().measurement, "calibrated");
+        assert_eq!(mrac.controller.as_ref().unwrap().measurement, "calibrated");
         assert!(!pid.wheel_lockup, "{id}: tuned PID must not slide");
     }
 }

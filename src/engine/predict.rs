@@ -1,6 +1,6 @@
 //! Runs a scenario to standstill and turns the trajectory into a [`Prediction`].
 
-use super::control::Arrangement;
+use super::control::{Arrangement, Measurement};
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
 use super::model::{Observation, TrainModel, WorkTerms};
@@ -366,6 +366,11 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         .to_string(),
         measurement: match &s.braking.control {
             Control::Mrac(m) if s.model.fidelity == Fidelity::Full => m.measurement.name(),
+            // The PID has no estimator states: it reads calibrated or ideal.
+            Control::Pid(p) if s.model.fidelity == Fidelity::Full => match p.measurement {
+                Measurement::Ideal => "ideal",
+                _ => "calibrated",
+            },
             _ => "ideal",
         }
         .to_string(),

@@ -39,6 +39,7 @@ async fn physically_meaningless_requests_are_422_naming_field_and_bound() {
         ("/consist/1", json!({"preset": "wagon_loaded", "count": 6}), "consist[1].count", "5"),
         ("/consist/1", json!({"preset": "wagon_loaded", "count": 5}), "consist", "5"),
         ("/braking/control", json!({"notch": 7}), "braking.control.notch", "3"),
+        ("/braking/control", json!({"pid": {"measurement": "estimated"}}), "braking.control.pid.measurement", "ideal"),
     ];
     for (pointer, value, field, bound) in cases {
         let mut body = notch_request();
