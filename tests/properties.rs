@@ -1,10 +1,14 @@
 //! Properties over random scenarios: more speed or more mass never stops shorter; more
 //! adhesion or a higher notch never stops longer. 0.01 % slack for integration noise at the
-//! default rtol of 1e-6 (the tolerance test shows distance moves below that).
+//! default rtol of 1e-6 (the tolerance test shows distance moves below that). The same for the
+//! default control, per-axle MRAC reading y_p through the calibration table, on DC and AC.
 
 mod common;
 use common::*;
 use proptest::prelude::*;
+use ptc_brake::engine::brakes::MotorKind;
+use ptc_brake::engine::control::MracParams;
+use ptc_brake::engine::scenario::Control;
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
 
@@ -20,6 +24,18 @@ fn train(wagons: usize, wagon_mass_kg: f64) -> Vec<VehicleParams> {
     let w = VehicleParams { carbody_mass_kg: wagon_mass_kg, ..VehicleParams::wagon_loaded() };
     v.extend(std::iter::repeat_n(w, wagons));
     v
+}
+
+/// The default control (per-axle MRAC, calibrated measurement) on `wagons` loaded wagons of
+/// the given mass; AC without the air brake, as in chapter 5.
+fn mrac(wagons: usize, wagon_mass_kg: f64, v: f64, mu: f64, ac: bool) -> Scenario {
+    let mut s = Scenario::seed_notch(train(wagons, wagon_mass_kg), v, mu, 1);
+    s.braking.control = Control::Mrac(MracParams::default());
+    if ac {
+        s.braking.motor = MotorKind::Ac;
+        s.braking.air_brake = None;
+    }
+    s
 }
 
 proptest! {
@@ -51,5 +67,26 @@ proptest! {
         let a = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu, notch));
         let b = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu, notch + 1));
         prop_assert!(b <= a * (1.0 + NOISE), "notch {notch}: {a} m, notch {}: {b} m", notch + 1);
+    }
+
+    #[test]
+    fn mrac_faster_never_stops_shorter(wagons in 1usize..4, v in 30.0f64..100.0, dv in 1.0f64..20.0, mu in 0.1f64..0.4, ac in any::<bool>()) {
+        let a = distance(&mrac(wagons, 130_000.0, v, mu, ac));
+        let b = distance(&mrac(wagons, 130_000.0, v + dv, mu, ac));
+        prop_assert!(b >= a * (1.0 - NOISE), "{v} km/h: {a} m, {} km/h: {b} m", v + dv);
+    }
+
+    #[test]
+    fn mrac_heavier_never_stops_shorter(wagons in 1usize..4, m in 30_000.0f64..120_000.0, dm in 1_000.0f64..40_000.0, mu in 0.1f64..0.4, ac in any::<bool>()) {
+        let a = distance(&mrac(wagons, m, 54.0, mu, ac));
+        let b = distance(&mrac(wagons, m + dm, 54.0, mu, ac));
+        prop_assert!(b >= a * (1.0 - NOISE), "{m} kg: {a} m, {} kg: {b} m", m + dm);
+    }
+
+    #[test]
+    fn mrac_more_adhesion_never_stops_longer(v in 30.0f64..90.0, mu in 0.08f64..0.35, dmu in 0.01f64..0.15, ac in any::<bool>()) {
+        let a = distance(&mrac(2, 130_000.0, v, mu, ac));
+        let b = distance(&mrac(2, 130_000.0, v, mu + dmu, ac));
+        prop_assert!(b <= a * (1.0 + NOISE), "μ {mu}: {a} m, μ {}: {b} m", mu + dmu);
     }
 }
