@@ -52,10 +52,12 @@ impl Default for SlopeEstimator {
 pub enum Measurement {
     /// The dissertation's reading, N/S_T through the calibration curve, with S_T the axle's
     /// own torque/creep slope at its operating point: what the online estimate converges to
-    /// while the creepage moves. It carries the curve's error (the curve depends on the load
-    /// as N^(1/3), and weight transfer moves each axle off the load it was calibrated at)
-    /// without the estimator's transients. The default: on the chapter-5 cases it stops within
-    /// 0.1–1.6 % of the online estimate at the ideal measurement's cost (docs/study.md).
+    /// while the creepage moves. It carries the curve's error (the calibration ramp's dτ/dξ
+    /// includes the load that weight transfer adds with the torque, and N/S_T carries N^(1/3):
+    /// the curve reads y_p 0.03–0.06 high on a locomotive's axles) without the estimator's
+    /// transients. The default: on the chapter-5 cases it stops within −0.4 to +0.5 % of the
+    /// online estimate (+1.4 to +1.9 % on a sixfold fall of μ) at the ideal measurement's cost
+    /// (docs/study.md).
     Calibrated,
     /// As the dissertation does: N/S_T through the calibration curve, S_T estimated online.
     Estimated(SlopeEstimator),
