@@ -35,4 +35,6 @@ pub use prediction::Prediction;
 pub use scenario::Scenario;
 
 /// Version of the model and numerics; part of every cache key and reported in predictions.
-pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m1");
+/// The suffix counts changes of what a default request predicts: m2, the MRAC and PID read y_p
+/// through the N/S_T table by default (stops 2–10 % longer than m1's ideal measurement).
+pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m2");
