@@ -143,20 +143,24 @@ fn reduced_fidelity_within_2_percent_of_full_on_chapters_4_and_5() {
     let chapter_4 =
         ["ch4.4-simpack", "ch4.5.1-loaded", "ch4.5.1-empty", "ch4.5.6-five-cars", "ch4.5.6-eight-cars", "ch4.5.4-drag"];
     let chapter_5 = ["ch5.4.2-dc", "ch5.4.2-ac", "ch5.4.1-dc", "ch5.4.1-ac"];
-    for id in chapter_4.into_iter().chain(chapter_5) {
+    // Chapter 5 with the default measurement (the N/S_T table; the reduced model reads it at
+    // the static axle loads) and with the ideal one.
+    let runs = chapter_4
+        .iter()
+        .map(|&id| (id, None))
+        .chain(chapter_5.iter().flat_map(|&id| [(id, None), (id, Some(Measurement::Ideal))]));
+    for (id, measurement) in runs {
         let mut s = scenario(&case(id)["request"]);
-        // The reduced model reads y_p ideally (it has no axle loads to read a slope at); the
-        // full model is compared on the same measurement.
-        if let Control::Mrac(m) = &mut s.braking.control {
-            m.measurement = Measurement::Ideal;
+        if let (Control::Mrac(m), Some(meas)) = (&mut s.braking.control, measurement) {
+            m.measurement = meas;
         }
         let full = distance(&s);
         let mut r = s.clone();
         r.model.fidelity = Fidelity::Reduced;
         let red = distance(&r);
         let rel = (red - full).abs() / full;
-        println!("{id}: full {full:.2} m, reduced {red:.2} m ({:.2} %)", rel * 100.0);
-        assert!(rel < 0.02, "{id}: {rel}");
+        println!("{id} {measurement:?}: full {full:.2} m, reduced {red:.2} m ({:.2} %)", rel * 100.0);
+        assert!(rel < 0.02, "{id} {measurement:?}: {rel}");
     }
 }
 

@@ -246,7 +246,8 @@ pub enum MeasurementSpec {
     /// to). Carries the curve's load error at the ideal measurement's cost.
     Calibrated,
     /// The same curve with S_T estimated online from creep torque and creepage, transients
-    /// included. MRAC only; 40–190 times the solver steps.
+    /// included. MRAC at full fidelity only (elsewhere it reads as `calibrated`); 40–190 times
+    /// the solver steps.
     Estimated,
     /// The true F_cr/(μN) of the axle (no locomotive can measure it, it needs μ).
     Ideal,
@@ -302,7 +303,8 @@ pub struct MracSpec {
     #[schema(minimum = -10, maximum = 10)]
     pub initial_phi1: Option<f64>,
     /// `calibrated` (default), `estimated` or `ideal`: how the controller measures y_p. The
-    /// reduced model reads y_p ideally whatever is asked.
+    /// reduced model has no estimator states: it reads `estimated` as `calibrated`, at the
+    /// static axle loads.
     pub measurement: Option<MeasurementSpec>,
     /// Initial feedback gain φ₂, −10–10. Default 1 (negative feedback from the start, so the
     /// command falls the moment creep saturates).

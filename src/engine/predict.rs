@@ -1,6 +1,6 @@
 //! Runs a scenario to standstill and turns the trajectory into a [`Prediction`].
 
-use super::control::{Arrangement, Measurement};
+use super::control::{Arrangement, MracParams, PidParams};
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
 use super::model::{Observation, TrainModel, WorkTerms};
@@ -364,13 +364,15 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
             Arrangement::FirstAxle => "first_axle",
         }
         .to_string(),
-        measurement: match &s.braking.control {
-            Control::Mrac(m) if s.model.fidelity == Fidelity::Full => m.measurement.name(),
-            // The PID has no estimator states: it reads calibrated or ideal.
-            Control::Pid(p) if s.model.fidelity == Fidelity::Full => match p.measurement {
-                Measurement::Ideal => "ideal",
-                _ => "calibrated",
-            },
+        // The PID, and every controller of the reduced model, has no estimator states: they
+        // read calibrated or ideal.
+        measurement: match (&s.braking.control, s.model.fidelity) {
+            (Control::Mrac(m), Fidelity::Full) => m.measurement.name(),
+            (Control::Mrac(MracParams { measurement, .. }) | Control::Pid(PidParams { measurement, .. }), _)
+                if measurement.uses_curve() =>
+            {
+                "calibrated"
+            }
             _ => "ideal",
         }
         .to_string(),

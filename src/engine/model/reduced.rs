@@ -10,6 +10,8 @@ use super::{ControllerObservation, Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
+use crate::engine::control::calibration::CalibrationCurve;
+use crate::engine::control::Measurement;
 use crate::engine::control::MracParams;
 use crate::engine::coupler::CouplerParams;
 use crate::engine::disturbance::{self, Target};
@@ -28,6 +30,9 @@ pub struct ReducedModel {
     ctrl_of: Vec<Option<usize>>,
     n_ctrl: usize,
     mrac: Option<MracParams>,
+    /// Per vehicle, for locomotives whose controller reads y_p through the N/S_T table: the
+    /// true F_cr/(μN) at which the reading equals a given value (see [`Reading`]).
+    reading: Vec<Option<Reading>>,
     cars: Vec<VehicleParams>,
     x0: Vec<f64>,
     m_eff: Vec<f64>,
@@ -72,6 +77,24 @@ impl ReducedModel {
             .collect();
         let np = n + n_ctrl;
         let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();
+        let measurement = match &s.braking.control {
+            Control::Mrac(m) => m.measurement,
+            Control::Pid(p) => p.measurement,
+            _ => Measurement::Ideal,
+        };
+        let ellipse = s.model.contact.ellipse();
+        let curve = measurement.uses_curve().then(CalibrationCurve::shipped);
+        let reading = s
+            .vehicles
+            .iter()
+            .zip(&ctrl_of)
+            .map(|(v, k)| match (k, &curve) {
+                (Some(_), Some(c)) => {
+                    Some(Reading::new(c, &ellipse, v.static_axle_load_n(GRAVITY_MPS2), v.wheel_radius_m))
+                }
+                _ => None,
+            })
+            .collect();
         let mut breakpoints = s.braking.application.breakpoints().to_vec();
         breakpoints.extend(s.adhesion.time_breakpoints());
         breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
@@ -79,6 +102,7 @@ impl ReducedModel {
             ctrl_of,
             n_ctrl,
             mrac,
+            reading,
             cars: s.vehicles.clone(),
             x0: s.vehicle_centres_m(),
             m_eff: s.vehicles.iter().map(|v| v.effective_mass_kg()).collect(),
@@ -101,7 +125,7 @@ impl ReducedModel {
             level: s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty(),
             coupler: s.model.coupler,
             rolling: s.model.resistance.rolling(),
-            ellipse: s.model.contact.ellipse(),
+            ellipse,
             scenario: s.clone(),
             eps: s.model.low_speed_mps / 10.0,
             momentum: s.vehicles.iter().enumerate().map(|(i, v)| (np + i, v.total_mass_kg() / total)).collect(),
@@ -169,15 +193,17 @@ impl ReducedModel {
                             &[(np + i, a0 * app * duc), (np + n + k, -a1), (n + k, -a0)],
                         );
                         // The axle's total creep force tracks y_m·μN (y_p sees both brakes): the
-                        // motor gives what the air brake leaves, within its limit.
+                        // motor gives what the air brake leaves, within its limit. Read through
+                        // the table, y_p = y_m is reached at the true F_cr/(μN) `yt`.
+                        let (yt, dyt) = self.reading[i].as_ref().map_or((ym, 1.0), |r| r.true_at(ym));
                         let eps = CORNER * cap;
-                        let (want, dw_t, _) = smax(ym * cap - air_t / r0, 0.0, eps);
+                        let (want, dw_t, _) = smax(yt * cap - air_t / r0, 0.0, eps);
                         let (f, d_want, d_motor) = smin(want, avail / r0, eps);
                         dyn_f = f;
-                        dyn_dym = d_want * dw_t * cap;
+                        dyn_dym = d_want * dw_t * cap * dyt;
                         dyn_dv =
-                            d_want * dw_t * (ym * f_n * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
-                        dyn_dx = d_want * dw_t * ym * f_n * self.n0[i] * ad.d_position;
+                            d_want * dw_t * (yt * f_n * self.n0[i] * ad.d_speed - dair / r0) + d_motor * davail / r0;
+                        dyn_dx = d_want * dw_t * yt * f_n * self.n0[i] * ad.d_position;
                     }
                     _ => match self.scenario.braking.control {
                         Control::TorqueRamp { rate_nm_per_s } => {
@@ -243,10 +269,17 @@ impl ReducedModel {
                 }
                 if let (Some(k), Some(mp)) = (self.ctrl_of[i], &self.mrac) {
                     let ym = y[n + k];
+                    let (measured, ratio) = match &self.reading[i] {
+                        Some(r) => {
+                            let (m, x) = r.read(fnorm);
+                            (m, Some(x))
+                        }
+                        None => (fnorm, None),
+                    };
                     o.controllers.push(ControllerObservation {
                         plant_output: fnorm,
-                        measured_output: fnorm,
-                        n_over_s_t_per_m: None,
+                        measured_output: measured,
+                        n_over_s_t_per_m: ratio,
                         reference_output: ym,
                         reference_input: app * mp.desired.at(v).0,
                         command: if p.kind == VehicleKind::Locomotive {
@@ -276,23 +309,96 @@ impl ReducedModel {
         if fnorm <= 0.0 {
             return 0.0;
         }
-        // From below: concavity makes Newton's iterates rise monotonically to the root.
-        let mut tau = (fnorm / (0.75 * std::f64::consts::PI)).min(1.0);
-        for _ in 0..30 {
-            let (f, df) = normalized_creep(tau);
-            if df <= 0.0 {
-                break;
-            }
-            let step = (fnorm - f) / df;
-            tau = (tau + step).min(1.0);
-            if step.abs() < 1e-12 {
-                break;
-            }
-        }
+        let tau = tau_for(fnorm);
         let c = wheel_load.max(1.0).cbrt();
         let k = self.ellipse.creep_stiffness_per_load23 * c * c;
         tau * mu * wheel_load / k
     }
+}
+
+/// The N/S_T reading of one locomotive's axles at their static load (the reduced model has no
+/// weight transfer): the table's F_cr/(μN) at the axle's own torque/creep slope, as a function
+/// of the true F_cr/(μN), and its inverse, tabulated at construction.
+struct Reading {
+    curve: CalibrationCurve,
+    /// N/S_T at τ = 0 (1/m); at τ it is this × f'(0)/f'(τ).
+    ratio0: f64,
+    /// (reading, true) pairs, both increasing, from (0, 0).
+    pairs: Vec<(f64, f64)>,
+}
+
+impl Reading {
+    /// Points of the inverse: enough that its linear pieces are far finer than the table's rows.
+    const POINTS: usize = 400;
+
+    fn new(curve: &CalibrationCurve, ellipse: &Ellipse, axle_load_n: f64, r0: f64) -> Self {
+        let nw = 0.5 * axle_load_n;
+        let k = ellipse.creep_stiffness_per_load23 * nw.cbrt() * nw.cbrt();
+        // N/S_T = N/(2·r0·k·f'(τ)) for the two wheels; f'(0) = 3π/4.
+        let ratio0 = nw / (r0 * k * 0.75 * std::f64::consts::PI);
+        let mut r = Self { curve: curve.clone(), ratio0, pairs: vec![(0.0, 0.0)] };
+        // Below the table's first row the reading holds that row's value: the last true value
+        // that reads it joins the origin linearly.
+        let first = curve.rows().next().map_or(0.0, |p| p.1);
+        let mut last_flat = 0.0;
+        for j in 1..Self::POINTS {
+            let y = 0.999 * j as f64 / Self::POINTS as f64;
+            let (m, _) = r.read(y);
+            if m <= first {
+                last_flat = y;
+            } else {
+                if r.pairs.len() == 1 {
+                    r.pairs.push((first, last_flat));
+                }
+                if m > r.pairs.last().map_or(0.0, |p| p.0) {
+                    r.pairs.push((m, y));
+                }
+            }
+        }
+        r
+    }
+
+    /// The reading at a true F_cr/(μN) `y`, with the N/S_T it comes from.
+    fn read(&self, y: f64) -> (f64, f64) {
+        let tau = tau_for(y.clamp(0.0, 0.999_999));
+        let (_, df) = normalized_creep(tau);
+        let x = self.ratio0 * (0.75 * std::f64::consts::PI) / df.max(1e-9);
+        (self.curve.at(x).0, x)
+    }
+
+    /// The true F_cr/(μN) that reads `m`, and its slope.
+    fn true_at(&self, m: f64) -> (f64, f64) {
+        let p = &self.pairs;
+        let last = p[p.len() - 1];
+        if m >= last.0 {
+            return (last.1, 0.0);
+        }
+        let i = p.partition_point(|q| q.0 <= m).max(1) - 1;
+        let (a, b) = (p[i], p[i + 1]);
+        let s = (b.1 - a.1) / (b.0 - a.0);
+        (a.1 + s * (m - a.0), s)
+    }
+}
+
+/// Kalker's τ at a normalized creep force f (f inverted by Newton's method from below: f is
+/// increasing and concave on [0, 1], so the iterates rise monotonically to the root).
+fn tau_for(fnorm: f64) -> f64 {
+    if fnorm <= 0.0 {
+        return 0.0;
+    }
+    let mut tau = (fnorm / (0.75 * std::f64::consts::PI)).min(1.0);
+    for _ in 0..30 {
+        let (f, df) = normalized_creep(tau);
+        if df <= 0.0 {
+            break;
+        }
+        let step = (fnorm - f) / df;
+        tau = (tau + step).min(1.0);
+        if step.abs() < 1e-12 {
+            break;
+        }
+    }
+    tau
 }
 
 impl System for ReducedModel {
@@ -370,5 +476,35 @@ impl TrainModel for ReducedModel {
     }
     fn axle_counts(&self) -> Vec<usize> {
         self.cars.iter().map(|c| c.axles()).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::contact::ContactGeometry;
+
+    #[test]
+    fn the_reading_inverts_and_rises() {
+        let loco = VehicleParams::locomotive_sd90mac();
+        let r = Reading::new(
+            &CalibrationCurve::shipped(),
+            &ContactGeometry::default().ellipse(),
+            loco.static_axle_load_n(GRAVITY_MPS2),
+            loco.wheel_radius_m,
+        );
+        // Round trip over the controller's working range: the true value found for a reading
+        // reads back to it, to the linear pieces' error (400 points: below 1e-3).
+        let mut last = 0.0;
+        for k in 1..=19 {
+            let m = 0.05 * k as f64;
+            let (y, dy) = r.true_at(m);
+            assert!(y > last && dy > 0.0, "reading {m}: true {y}, slope {dy}");
+            assert!((r.read(y).0 - m).abs() < 1e-3, "reading {m}: true {y} reads {}", r.read(y).0);
+            last = y;
+        }
+        // At the static load the table reads high (docs/study.md): the true value is lower.
+        assert!(r.true_at(0.6).0 < 0.6);
+        assert_eq!(r.true_at(0.0).0, 0.0);
     }
 }
