@@ -70,6 +70,8 @@ pub struct CreepForce {
     pub d_norm_d_load: f64,
     /// ∂(F_cr/μN)/∂μ (-).
     pub d_norm_d_mu: f64,
+    /// The torque/creep slope at the same point (what S_T measures at fixed μ and load).
+    pub slope: CreepSlope,
 }
 
 /// Kalker's empirical creep force on one wheel at creepage ξ (positive while braking), wheel
@@ -91,6 +93,7 @@ pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64)
     // ∂(μ f)/∂μ = f + μ f' ∂τ/∂μ = f − f'τ.
     let d_mu = -sign * n * (f - df * tau);
     CreepForce {
+        slope: slope_at(k, tau, df, n, mu, sign, wheel_load_n < 1.0),
         force_n: force,
         normalized: f,
         d_force_d_creepage: d_xi,
@@ -118,17 +121,24 @@ pub struct CreepSlope {
     pub d_mu: f64,
 }
 
-/// [`CreepSlope`] at creepage ξ, wheel normal load N (N) and adhesion μ.
+/// [`CreepSlope`] at creepage ξ, wheel normal load N (N) and adhesion μ (also carried by
+/// [`creep_force`]'s answer, which shares the work).
 pub fn creep_slope(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64) -> CreepSlope {
     let n = wheel_load_n.max(1.0);
     let c = n.cbrt();
     let k = ellipse.creep_stiffness_per_load23 * c * c;
     let tau = k * creepage.abs() / (mu * n);
     let (_, df) = normalized_creep(tau);
-    let ddf = if tau >= 1.0 { 0.0 } else { -3.0 * (1.0 - tau * tau).sqrt() };
     let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };
+    slope_at(k, tau, df, n, mu, sign, wheel_load_n < 1.0)
+}
+
+/// The slope from the contact stiffness k, τ, f'(τ), the (clamped) load, μ, the creepage's
+/// sign and whether the load was clamped.
+fn slope_at(k: f64, tau: f64, df: f64, n: f64, mu: f64, sign: f64, clamped: bool) -> CreepSlope {
+    let ddf = if tau >= 1.0 { 0.0 } else { -3.0 * (1.0 - tau * tau).sqrt() };
     // τ ∝ |ξ|·N^(−1/3)/μ and k ∝ N^(2/3).
-    let d_n = if wheel_load_n < 1.0 { 0.0 } else { (2.0 / 3.0) * k / n * df - k * ddf * tau / (3.0 * n) };
+    let d_n = if clamped { 0.0 } else { (2.0 / 3.0) * k / n * df - k * ddf * tau / (3.0 * n) };
     CreepSlope { slope_n: k * df, d_creepage: k * ddf * sign * k / (mu * n), d_load: d_n, d_mu: -k * ddf * tau / mu }
 }
 

@@ -10,7 +10,7 @@ use super::{ControllerObservation, Observation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::MotorKind;
-use crate::engine::contact::{creep_force, creep_slope, CreepForce, Ellipse};
+use crate::engine::contact::{creep_force, CreepForce, Ellipse};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::estimator::{self, Measurement, SlopeEstimator};
 use crate::engine::control::mrac::{var, MracParams};
@@ -522,8 +522,9 @@ impl FullModel {
             _ => return (ac.cf.normalized, std::array::from_fn(|i| (ac.cols[i], ac.d_norm[i])), None),
         };
         let (fx, fn_) = (self.dist(Target::LongitudinalCreepage, t), self.dist(Target::NormalLoad, t));
-        let (xi, dxi_v, dxi_w) = self.creepage(ac.v, ac.om, r0);
-        let g = creep_slope(&self.ellipse, fx * xi, 0.5 * fn_ * ac.n_axle, ac.mu.mu);
+        let (_, dxi_v, dxi_w) = self.creepage(ac.v, ac.om, r0);
+        // The contact's own slope: creep_force ran at this creepage, load and μ.
+        let g = ac.cf.slope;
         let n = ac.n_axle;
         let sigma = 2.0 * fx * g.slope_n / n;
         let (x, dx) = SlopeEstimator::ratio(sigma, r0);
