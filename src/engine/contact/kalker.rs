@@ -121,16 +121,10 @@ pub struct CreepSlope {
     pub d_mu: f64,
 }
 
-/// [`CreepSlope`] at creepage ξ, wheel normal load N (N) and adhesion μ (also carried by
-/// [`creep_force`]'s answer, which shares the work).
+/// [`CreepSlope`] at creepage ξ, wheel normal load N (N) and adhesion μ: the slope that
+/// [`creep_force`]'s answer carries.
 pub fn creep_slope(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64) -> CreepSlope {
-    let n = wheel_load_n.max(1.0);
-    let c = n.cbrt();
-    let k = ellipse.creep_stiffness_per_load23 * c * c;
-    let tau = k * creepage.abs() / (mu * n);
-    let (_, df) = normalized_creep(tau);
-    let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };
-    slope_at(k, tau, df, n, mu, sign, wheel_load_n < 1.0)
+    creep_force(ellipse, creepage, wheel_load_n, mu).slope
 }
 
 /// The slope from the contact stiffness k, τ, f'(τ), the (clamped) load, μ, the creepage's
