@@ -517,8 +517,9 @@ impl FullModel {
         t: f64,
         r0: f64,
     ) -> (f64, [(usize, f64); 7], Option<f64>) {
+        // A law without estimator states (the PID) reads `Estimated` as `Calibrated`.
         let curve = match (meas, &self.curve) {
-            (Measurement::Calibrated, Some(curve)) => curve,
+            (Measurement::Calibrated | Measurement::Estimated(_), Some(curve)) => curve,
             _ => return (ac.cf.normalized, std::array::from_fn(|i| (ac.cols[i], ac.d_norm[i])), None),
         };
         let (fx, fn_) = (self.dist(Target::LongitudinalCreepage, t), self.dist(Target::NormalLoad, t));
