@@ -36,5 +36,6 @@ pub use scenario::Scenario;
 
 /// Version of the model and numerics; part of every cache key and reported in predictions.
 /// The suffix counts changes of what a default request predicts: m2, the MRAC and PID read y_p
-/// through the N/S_T table by default (stops 2–10 % longer than m1's ideal measurement).
+/// through the N/S_T table by default (stops 2.9–11.8 % longer than m1's ideal measurement on
+/// the chapter-5 cases and the μ fall of tests/control.rs).
 pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m2");

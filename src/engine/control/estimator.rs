@@ -54,7 +54,7 @@ pub enum Measurement {
     /// own torque/creep slope at its operating point: what the online estimate converges to
     /// while the creepage moves. It carries the curve's error (the calibration ramp's dτ/dξ
     /// includes the load that weight transfer adds with the torque, and N/S_T carries N^(1/3):
-    /// the curve reads y_p 0.03–0.06 high on a locomotive's axles) without the estimator's
+    /// the curve reads y_p 0.01–0.09 high on a locomotive's axles, docs/study.md) without the estimator's
     /// transients. The default: on the chapter-5 cases it stops within −0.4 to +0.5 % of the
     /// online estimate (+1.4 to +1.9 % on a sixfold fall of μ) at the ideal measurement's cost
     /// (docs/study.md).
