@@ -6,7 +6,7 @@ use ptc_brake::api::PredictRequest;
 use ptc_brake::engine::{predict, Budget};
 use ptc_brake::service::routes::openapi::openapi_pretty_json;
 use ptc_brake::service::{startup, telemetry, Application, Settings};
-use std::io::Read;
+use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -72,6 +72,20 @@ fn read_input(file: &str) -> Result<String, String> {
     }
 }
 
+/// Writes to standard output. A reader that went away (`ptc-brake openapi | head`) ends the
+/// program quietly, as other command-line tools do, instead of `println!`'s panic.
+fn write_stdout(text: &str) -> ExitCode {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: writing standard output: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn run_predict(file: &str) -> ExitCode {
     let text = match read_input(file) {
         Ok(t) => t,
@@ -96,10 +110,7 @@ fn run_predict(file: &str) -> ExitCode {
     };
     match predict(&scenario, &Budget::unlimited()) {
         Ok(p) => match serde_json::to_string_pretty(&p) {
-            Ok(s) => {
-                println!("{s}");
-                ExitCode::SUCCESS
-            }
+            Ok(s) => write_stdout(&format!("{s}\n")),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE
@@ -160,10 +171,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Predict { file } => run_predict(&file),
         Command::Serve { config, bind } => run_serve(config, bind),
-        Command::Openapi => {
-            print!("{}", openapi_pretty_json());
-            ExitCode::SUCCESS
-        }
+        Command::Openapi => write_stdout(&openapi_pretty_json()),
         Command::Study { which: Study::Calibrate { out } } => match ptc_brake::study::calibrate::run(&out) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {

@@ -1,6 +1,12 @@
-//! The request contract (api.md "PredictRequest") and its parsing into a validated
-//! [`crate::engine::Scenario`]. Units are converted here, once.
+//! The request contract (api.md "PredictRequest"): decoding text into request types
+//! ([`decode`]), the bounds of every number ([`bounds`]), and validation into an engine
+//! [`crate::engine::Scenario`] ([`request`]). Units are converted here, once.
 
+pub mod bounds;
+pub mod decode;
+pub mod error;
 pub mod request;
 
-pub use request::{PredictRequest, RequestError};
+pub use decode::DecodeError;
+pub use error::RequestError;
+pub use request::{Limits, PredictRequest};

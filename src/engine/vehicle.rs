@@ -70,7 +70,8 @@ pub struct VehicleParams {
     /// Frontal area, A (m²). Table 2.5: locomotive 160 ft² = 14.86 m², car 140 ft² = 13.01 m².
     pub frontal_area_m2: f64,
     /// Length over couplers (m). Not in the dissertation; used only to place each vehicle on the
-    /// track profile. Defaults: locomotive 24.4 m (an SD90MAC), wagon 18.0 m.
+    /// track profile, so it covers the outer axles, 2 (l_1 + l_2). Defaults: locomotive 24.4 m (an SD90MAC),
+    /// wagon 20.0 m (Table 4.1 puts its outer axles 20 m apart).
     pub length_m: f64,
 }
 
@@ -120,7 +121,7 @@ impl VehicleParams {
             coupler_height_m: 0.3,
             drag_coefficient: 4.9,
             frontal_area_m2: 140.0 * FT2_TO_M2,
-            length_m: 18.0,
+            length_m: 20.0,
         }
     }
 

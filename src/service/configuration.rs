@@ -56,6 +56,8 @@ pub struct ServerSettings {
     pub bind: String,
     /// Whole-request wall-time limit (s).
     pub request_timeout_s: f64,
+    /// Time allowed for a request body to arrive (s); a slower body answers 408.
+    pub body_timeout_s: f64,
     /// Bound on draining in-flight requests at shutdown (s).
     pub shutdown_grace_s: f64,
     /// HTTP (tokio) worker threads; 0 = one per core.
@@ -194,6 +196,12 @@ impl Settings {
         if !(self.server.request_timeout_s.is_finite() && self.server.request_timeout_s > 0.0) {
             return invalid("server.request_timeout_s", "must be a positive number of seconds");
         }
+        if !(self.server.body_timeout_s.is_finite()
+            && self.server.body_timeout_s > 0.0
+            && self.server.body_timeout_s < self.server.request_timeout_s)
+        {
+            return invalid("server.body_timeout_s", "must be a positive number of seconds below request_timeout_s");
+        }
         if !(self.server.shutdown_grace_s.is_finite() && self.server.shutdown_grace_s >= 0.0) {
             return invalid("server.shutdown_grace_s", "must be a non-negative number of seconds");
         }
@@ -261,6 +269,11 @@ impl Settings {
     /// Whole-request timeout.
     pub fn request_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.server.request_timeout_s)
+    }
+
+    /// Time allowed for a request body to arrive.
+    pub fn body_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.server.body_timeout_s)
     }
 
     /// Shutdown grace period.

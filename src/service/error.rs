@@ -2,7 +2,7 @@
 //! an RFC 9457 `application/problem+json` body happens once, in [`ServiceError::problem`] and
 //! the [`render_problems`] middleware, which adds the request id and the instance path.
 
-use crate::api::RequestError;
+use crate::api::{DecodeError, RequestError};
 use crate::engine::EngineError;
 use axum::extract::Request;
 use axum::http::header::{CONTENT_TYPE, RETRY_AFTER, WWW_AUTHENTICATE};
@@ -33,7 +33,7 @@ pub struct Problem {
     /// The request id (also in the `x-request-id` response header).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub request_id: Option<String>,
-    /// Dotted path of the offending request field, for 422.
+    /// Dotted path of the offending request field, for 400 and 422 (empty: the body as a whole).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub field: Option<String>,
     /// Seconds to wait before retrying, for 503 when the pool is full (the `Retry-After`
@@ -47,7 +47,19 @@ pub struct Problem {
 pub enum ServiceError {
     /// 400: the body or query is not well-formed (bad JSON, wrong type, unknown field).
     #[error("{0}")]
-    BadRequest(String),
+    BadRequest(DecodeError),
+    /// 415: the body is not declared as JSON.
+    #[error("the body must be declared as JSON (content-type: application/json), got {}", got.as_deref().unwrap_or("no content-type"))]
+    UnsupportedMediaType {
+        /// The content type sent, if any.
+        got: Option<String>,
+    },
+    /// 408: the body did not arrive in time.
+    #[error("the request body did not arrive within {timeout_s} s")]
+    BodyTimeout {
+        /// The limit (s), `server.body_timeout_s`.
+        timeout_s: f64,
+    },
     /// 422: well-formed, but no physical sense (a bound broken).
     #[error("{0}")]
     Invalid(RequestError),
@@ -93,6 +105,8 @@ impl ServiceError {
     pub fn status(&self) -> StatusCode {
         match self {
             ServiceError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            ServiceError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ServiceError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             ServiceError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ServiceError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ServiceError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
@@ -107,6 +121,8 @@ impl ServiceError {
     fn slug_and_title(&self) -> (&'static str, &'static str) {
         match self {
             ServiceError::BadRequest(_) => ("malformed-request", "Malformed request"),
+            ServiceError::UnsupportedMediaType { .. } => ("unsupported-media-type", "Body is not JSON"),
+            ServiceError::BodyTimeout { .. } => ("body-timeout", "Request body timed out"),
             ServiceError::Invalid(_) => ("invalid-request", "Request makes no physical sense"),
             ServiceError::PayloadTooLarge { .. } => ("payload-too-large", "Request body too large"),
             ServiceError::Unauthorized(_) => ("unauthorized", "Authentication required"),
@@ -137,6 +153,7 @@ impl ServiceError {
             request_id: None,
             field: match self {
                 ServiceError::Invalid(e) => Some(e.field.clone()),
+                ServiceError::BadRequest(e) => Some(e.field.clone()),
                 _ => None,
             },
             retry_after_s: match self {
@@ -262,7 +279,9 @@ mod tests {
     #[test]
     fn statuses_are_named_by_the_variants() {
         let cases = [
-            (ServiceError::BadRequest("x".into()), 400),
+            (ServiceError::BadRequest(DecodeError { field: "f".into(), message: "m".into() }), 400),
+            (ServiceError::UnsupportedMediaType { got: None }, 415),
+            (ServiceError::BodyTimeout { timeout_s: 10.0 }, 408),
             (ServiceError::Invalid(RequestError { field: "f".into(), message: "m".into() }), 422),
             (ServiceError::PayloadTooLarge { limit_bytes: 1 }, 413),
             (ServiceError::Unauthorized("no token".into()), 401),

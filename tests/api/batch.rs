@@ -23,7 +23,10 @@ async fn batch_answers_in_order_with_per_item_problems() {
     assert_eq!(items[1]["problem"]["field"], "adhesion.constant");
     assert_eq!(items[1]["problem"]["status"], 422);
     assert!(items[1]["problem"]["request_id"].is_string());
-    assert!(items[2]["problem"]["detail"].as_str().unwrap_or_default().contains("invalid type"));
+    // A malformed item names its field (relative to the item) in words, not serde's types.
+    assert_eq!(items[2]["problem"]["field"], "consist");
+    let detail = items[2]["problem"]["detail"].as_str().unwrap_or_default();
+    assert!(detail.contains("must be an array") && !detail.contains("Vec"), "{detail}");
     // Same numbers as alone; the duplicate shared one simulation.
     assert_eq!(app.simulations(), 2);
     let single = app.predict(&notch_request()).await;

@@ -37,7 +37,7 @@ async fn physically_meaningless_requests_are_422_naming_field_and_bound() {
             "1000",
         ),
         ("/consist/1", json!({"preset": "wagon_loaded", "count": 6}), "consist[1].count", "5"),
-        ("/consist/1", json!({"preset": "wagon_loaded", "count": 5}), "consist", "5"),
+        ("/consist/1", json!({"preset": "wagon_loaded", "count": 5}), "consist[1].count", "5"),
         ("/braking/control", json!({"notch": 7}), "braking.control.notch", "3"),
         ("/braking/control", json!({"pid": {"measurement": "estimated"}}), "braking.control.pid.measurement", "ideal"),
     ];
@@ -88,4 +88,112 @@ async fn unknown_routes_and_methods_are_problems_and_request_ids_are_echoed() {
     // Successful answers carry a generated id.
     let ok = app.get("/healthz").await;
     assert!(!ok.headers["x-request-id"].is_empty());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_malformed_request_names_its_field_in_words() {
+    let app = spawn_app().await;
+    let cases = [
+        (
+            r#"{"consist":[{"preset":"locomotive_sd90mac"}],"initial_speed_kmh":"80","adhesion":{"constant":0.3}}"#,
+            "initial_speed_kmh",
+            "must be a number",
+        ),
+        (
+            r#"{"consist":[{"preset":"locomotive_sd90mac"}],"initial_speed_kmh":80,"adhesion":7}"#,
+            "adhesion",
+            "must be an object",
+        ),
+        (
+            r#"{"consist":[{"preset":"locomotive_sd90mac"}],"initial_speed_kmh":80,"adhesion":{"by_time_s":[[0,0.3,1]]}}"#,
+            "adhesion.by_time_s[0]",
+            "too many values",
+        ),
+        (
+            r#"{"consist":[{"preset":"locomotive_sd90mac","count":-2}],"initial_speed_kmh":80,"adhesion":{"constant":0.3}}"#,
+            "consist[0].count",
+            "whole number",
+        ),
+        (
+            r#"{"consist":[{"preset":"locomotive_sd90mac"}],"adhesion":{"constant":0.3}}"#,
+            "initial_speed_kmh",
+            "required",
+        ),
+        (r#"{"consist": ["#, "consist", "ends early"),
+        ("not json", "", "not valid JSON"),
+    ];
+    for (body, field, words) in cases {
+        let a = app.post_raw("/predict", body).await;
+        let p = a.problem(400);
+        assert_eq!(p["field"], field, "{body}: {p}");
+        let detail = p["detail"].as_str().unwrap_or_default();
+        assert!(detail.contains(words), "{body}: {detail}");
+        for rust in ["f64", "u32", "struct", "AdhesionSpec", "trailing characters"] {
+            assert!(!detail.contains(rust), "{body}: {detail}");
+        }
+    }
+    // A UTF-8 byte-order mark before the JSON is accepted.
+    let mut bom = "\u{feff}".to_string();
+    bom.push_str(&notch_request().to_string());
+    assert_eq!(app.post_raw("/predict", bom).await.status, 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_not_declared_as_json_is_415() {
+    let app = spawn_app().await;
+    let body = notch_request().to_string();
+    for content_type in [Some("text/plain"), Some("application/x-www-form-urlencoded"), None] {
+        let mut r = app.client.post(app.url("/predict")).body(body.clone());
+        if let Some(ct) = content_type {
+            r = r.header("content-type", ct);
+        }
+        let r = r.send().await.expect("POST");
+        assert_eq!(r.status(), 415, "{content_type:?}");
+        let p: serde_json::Value = r.json().await.expect("problem JSON");
+        assert_eq!(p["type"], "/problems/unsupported-media-type");
+    }
+    let r = app
+        .client
+        .post(app.url("/predict"))
+        .header("content-type", "application/json; charset=utf-8")
+        .body(body)
+        .send()
+        .await
+        .expect("POST");
+    assert_eq!(r.status(), 200);
+    assert_eq!(app.simulations(), 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_body_is_408() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let app = spawn_app_with(|s| s.server.body_timeout_s = 0.3).await;
+    let mut stream = tokio::net::TcpStream::connect(app.addr).await.expect("connect");
+    // Announce 1,000 bytes, send ten, then wait.
+    let head = "POST /predict HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: 1000\r\n\r\n{\"consist\"";
+    stream.write_all(head.as_bytes()).await.expect("write");
+    let mut buf = vec![0u8; 4096];
+    let n = tokio::time::timeout(std::time::Duration::from_secs(10), stream.read(&mut buf))
+        .await
+        .expect("an answer before the client gives up")
+        .expect("read");
+    let text = String::from_utf8_lossy(&buf[..n]);
+    assert!(text.starts_with("HTTP/1.1 408"), "{text}");
+    assert!(text.contains("/problems/body-timeout"), "{text}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_explicit_wagon_with_the_preset_geometry_is_valid() {
+    let app = spawn_app().await;
+    let mut body = notch_request();
+    body["consist"][1] = json!({"vehicle": {"kind": "wagon"}});
+    assert_eq!(app.post("/predict", &body).await.status, 200);
+    body["consist"][1] = json!({"vehicle": {"kind": "wagon", "carbody_mass_kg": 90000, "axles": 4,
+                                            "drag_coefficient": 4.9, "frontal_area_m2": 13.0}});
+    assert_eq!(app.post("/predict", &body).await.status, 200, "api.md's explicit wagon");
+    body["consist"][1] = json!({"vehicle": {"kind": "wagon", "length_m": 15}});
+    let p = app.post("/predict", &body).await;
+    let p = p.problem(422);
+    assert_eq!(p["field"], "consist[1].vehicle.length_m");
+    assert!(p["detail"].as_str().unwrap_or_default().contains("at least 20 m"), "{p}");
 }

@@ -122,11 +122,9 @@ impl TestApp {
     }
 }
 
-/// The runnable notch example of the docs (≈257 m).
+/// The runnable notch example of the README and the docs (≈257 m), the one request fixture.
 pub fn notch_request() -> Value {
-    json!({"consist":[{"preset":"locomotive_sd90mac","count":1},{"preset":"wagon_loaded","count":2}],
-           "initial_speed_kmh":54,"adhesion":{"constant":0.4},
-           "braking":{"motor":"dc","control":{"notch":2}},"model":{"resistance":"seed"}})
+    serde_json::from_str(include_str!("../../examples/requests/notch2-three-cars.json")).expect("the example parses")
 }
 
 /// A request that takes a few hundred milliseconds to a few seconds: a long consist.

@@ -1,6 +1,6 @@
 //! POST and GET /predict, and agreement with `ptc-brake predict`.
 
-use crate::helpers::{notch_request, numbers, spawn_app};
+use crate::helpers::{notch_request, numbers, spawn_app, spawn_app_with};
 use serde_json::Value;
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -66,7 +66,7 @@ async fn get_predict_problems_name_the_query_parameter() {
     let a = app.get("/predict?mu=0.2").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("speed_kmh"), "{}", a.body);
     let a = app.get("/predict?speed_kmh=fast&mu=0.2").await;
-    a.problem(400);
+    assert_eq!(a.problem(400)["field"], "speed_kmh");
     let a = app.get("/predict?speed_kmh=90&mu=0.2&colour=red").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("colour"));
     assert_eq!(app.simulations(), 0);
@@ -84,13 +84,28 @@ async fn get_predict_without_notch_applies_the_request_default_control() {
                                 "braking": {"motor": "dc"}}),
         )
         .await;
+    assert_eq!(posted.status, 200, "{}", posted.body);
+    assert_eq!(posted.body["controller"]["law"], "mrac");
     let got = app.get("/predict?locomotives=1&wagons=2&speed_kmh=54&mu=0.4&motor=dc").await;
-    assert_eq!(got.status, posted.status, "{}", got.body);
-    if got.status == 200 {
-        assert_eq!(numbers(&got.body), numbers(&posted.body));
-    } else {
-        // This engine version rejects the default (MRAC) control; both forms say so alike.
-        assert_eq!(got.problem(422)["field"], posted.problem(422)["field"]);
-        assert_eq!(got.body["detail"], posted.body["detail"]);
-    }
+    assert_eq!(got.status, 200, "{}", got.body);
+    assert_eq!(numbers(&got.body), numbers(&posted.body));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn get_predict_checks_counts_against_the_configured_limits_by_name() {
+    let app = spawn_app_with(|s| {
+        s.limits.max_locomotives = 3;
+        s.limits.max_vehicles = 10;
+    })
+    .await;
+    let a = app.get("/predict?locomotives=4&speed_kmh=90&mu=0.2&notch=1").await;
+    let p = a.problem(422);
+    assert_eq!(p["field"], "locomotives");
+    assert!(p["detail"].as_str().unwrap_or_default().contains("between 1 and 3"), "{p}");
+    let a = app.get("/predict?locomotives=2&wagons=9&speed_kmh=90&mu=0.2&notch=1").await;
+    let p = a.problem(422);
+    assert_eq!(p["field"], "wagons");
+    assert!(p["detail"].as_str().unwrap_or_default().contains("between 0 and 8"), "{p}");
+    // Zero wagons is a valid question.
+    assert_eq!(app.get("/predict?locomotives=1&wagons=0&speed_kmh=30&mu=0.3&notch=1").await.status, 200);
 }

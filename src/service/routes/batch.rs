@@ -1,6 +1,6 @@
 //! `POST /predict/batch`: a list of PredictRequests, answered in order, computed in parallel.
 
-use crate::api::{PredictRequest, RequestError};
+use crate::api::{decode, PredictRequest, RequestError};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
 use crate::service::state::{Placement, PredictionResponse, Prepared, SharedState};
@@ -55,6 +55,8 @@ fn item_problem(index: usize, request_id: Option<&str>, e: &ServiceError) -> Bat
         (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
             headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
+        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Empty list or more items than configured", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Simulation pool full and no item answered from the cache", body = Problem, content_type = "application/problem+json",
@@ -79,8 +81,9 @@ pub async fn post_batch(
     // Parse and validate every item, and answer what the cache already holds.
     let mut misses: Vec<(usize, Prepared)> = Vec::new();
     for (index, v) in items.into_iter().enumerate() {
-        let prepared = serde_json::from_value::<PredictRequest>(v)
-            .map_err(|e| ServiceError::BadRequest(format!("JSON body: {e}")))
+        // An item's field paths are relative to the item (its instance says which one).
+        let prepared = decode::json_value::<PredictRequest>(v)
+            .map_err(ServiceError::BadRequest)
             .and_then(|req| state.prepare(req));
         match prepared {
             Err(e) => out[index] = Some(problem(index, &e)),

@@ -1,5 +1,7 @@
 //! `GET /openapi.json` (the generated OpenAPI 3.1 document) and the Swagger UI at `/docs`.
 
+use super::predict::query_bounds;
+use crate::api::{bounds, Limits};
 use crate::service::state::SharedState;
 use axum::extract::State;
 use utoipa::openapi::{RefOr, Schema};
@@ -32,12 +34,25 @@ use utoipa::{Modify, OpenApi};
 )]
 pub struct ApiDoc;
 
-/// Bounds the service enforces that the derived schemas do not carry: a consist and a batch
-/// list at least one entry.
+/// The bounds the service enforces, written into the derived schemas: every number of the
+/// request from [`bounds`] (at the default limits), the GET query parameters, and a consist and
+/// a batch list at least one entry.
 pub struct ServiceBounds;
 
 impl Modify for ServiceBounds {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let limits = Limits::default();
+        let missing = bounds::apply(openapi, &limits);
+        debug_assert!(missing.is_empty(), "bounds for properties the schemas lack: {missing:?}");
+        let get = openapi.paths.paths.get_mut("/predict").and_then(|p| p.get.as_mut());
+        for p in get.and_then(|op| op.parameters.as_mut()).into_iter().flatten() {
+            let RefOr::T(p) = p else { continue };
+            let found = query_bounds(&limits).into_iter().find(|(name, _, _)| *name == p.name);
+            if let (Some((_, lo, hi)), Some(RefOr::T(Schema::Object(o)))) = (found, p.schema.as_mut()) {
+                o.minimum = Some(bounds::number(lo));
+                o.maximum = Some(bounds::number(hi));
+            }
+        }
         let request = openapi.components.as_mut().and_then(|c| c.schemas.get_mut("PredictRequest"));
         if let Some(RefOr::T(Schema::Object(o))) = request {
             if let Some(RefOr::T(Schema::Array(a))) = o.properties.get_mut("consist") {

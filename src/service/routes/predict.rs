@@ -1,8 +1,9 @@
 //! `POST /predict` and the curl-friendly `GET /predict?...`.
 
+use crate::api::bounds;
 use crate::api::request::{AdhesionSpec, BrakingSpec};
 use crate::api::request::{ConsistEntry, ControlSpec, MotorSpec, Preset};
-use crate::api::{PredictRequest, RequestError};
+use crate::api::{Limits, PredictRequest, RequestError};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::{Json, Query};
 use crate::service::state::{Placement, PredictionResponse, SharedState};
@@ -19,10 +20,12 @@ use utoipa::{IntoParams, ToSchema};
     request_body = PredictRequest,
     responses(
         (status = 200, description = "The prediction", body = PredictionResponse),
-        (status = 400, description = "Malformed JSON, wrong type or unknown field", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
             headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
+        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Well-formed but physically meaningless; `field` names the offending field", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
@@ -48,46 +51,62 @@ pub enum Load {
 }
 
 /// The common case as query parameters: SD90MAC locomotives at the front, then wagons.
+/// Each parameter is checked under its own name before the request is built; the bounds in
+/// the OpenAPI document come from the same place (`query_bounds`).
 #[derive(Clone, Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct PredictQuery {
-    /// SD90MAC locomotives at the front (default 1).
-    #[param(minimum = 1, maximum = 10000)]
+    /// SD90MAC locomotives at the front (default 1), at most `limits.max_locomotives`.
     pub locomotives: Option<u32>,
-    /// Wagons behind them (default 0).
-    #[param(minimum = 0, maximum = 10000)]
+    /// Wagons behind them (default 0); with the locomotives at most `limits.max_vehicles`.
     pub wagons: Option<u32>,
     /// Wagon load (default loaded).
     #[param(inline)]
     pub load: Option<Load>,
-    /// Initial speed (km/h), 1–250.
-    #[param(minimum = 1, maximum = 250)]
+    /// Initial speed (km/h).
     pub speed_kmh: f64,
-    /// Constant adhesion μ, 0.01–1.
-    #[param(minimum = 0.01, maximum = 1)]
+    /// Constant adhesion μ.
     pub mu: f64,
     /// Motor type (default ac).
     #[param(inline)]
     pub motor: Option<MotorSpec>,
-    /// Fixed brake notch 1–3; without it the request default control applies.
-    #[param(minimum = 1, maximum = 3)]
+    /// Fixed brake notch; without it the request default control applies.
     pub notch: Option<u8>,
 }
 
+/// The query parameters' bounds: name, minimum, maximum, for the OpenAPI document.
+pub fn query_bounds(limits: &Limits) -> Vec<(&'static str, f64, f64)> {
+    vec![
+        ("locomotives", 1.0, limits.max_locomotives as f64),
+        ("wagons", 0.0, (limits.max_vehicles - 1) as f64),
+        ("speed_kmh", bounds::INITIAL_SPEED_KMH.min, bounds::INITIAL_SPEED_KMH.max),
+        ("mu", bounds::MU.min, bounds::MU.max),
+        ("notch", 1.0, 3.0),
+    ]
+}
+
+fn count(field: &str, n: u32, lo: usize, hi: usize) -> Result<u32, RequestError> {
+    if (n as usize) < lo || n as usize > hi {
+        return Err(RequestError { field: field.into(), message: format!("must be between {lo} and {hi}, got {n}") });
+    }
+    Ok(n)
+}
+
 impl PredictQuery {
-    /// The equivalent PredictRequest.
-    pub fn into_request(self) -> Result<PredictRequest, RequestError> {
-        let locomotives = self.locomotives.unwrap_or(1);
-        if locomotives == 0 {
-            return Err(RequestError { field: "locomotives".into(), message: "must be at least 1, got 0".into() });
-        }
+    /// The equivalent PredictRequest, every parameter checked under its own name (the bounds
+    /// are the request's: [`bounds`] and the configured limits).
+    pub fn into_request(self, limits: &Limits) -> Result<PredictRequest, RequestError> {
+        let locomotives = count("locomotives", self.locomotives.unwrap_or(1), 1, limits.max_locomotives)?;
+        let wagons = count("wagons", self.wagons.unwrap_or(0), 0, limits.max_vehicles - locomotives as usize)?;
+        let speed_kmh = bounds::INITIAL_SPEED_KMH.check("speed_kmh", self.speed_kmh)?;
+        let mu = bounds::MU.check("mu", self.mu)?;
+        let notch = self.notch.map(|n| count("notch", n.into(), 1, 3).map(|_| n)).transpose()?;
         let mut consist = vec![ConsistEntry {
             preset: Some(Preset::LocomotiveSd90mac),
             count: Some(locomotives),
             ..Default::default()
         }];
-        let wagons = self.wagons.unwrap_or(0);
         if wagons > 0 {
             let preset = match self.load.unwrap_or(Load::Loaded) {
                 Load::Loaded => Preset::WagonLoaded,
@@ -97,29 +116,16 @@ impl PredictQuery {
         }
         Ok(PredictRequest {
             consist,
-            initial_speed_kmh: self.speed_kmh,
-            adhesion: AdhesionSpec { constant: Some(self.mu), ..Default::default() },
+            initial_speed_kmh: speed_kmh,
+            adhesion: AdhesionSpec { constant: Some(mu), ..Default::default() },
             braking: Some(BrakingSpec {
                 motor: self.motor,
-                control: self.notch.map(|n| ControlSpec { notch: Some(n), ..Default::default() }),
+                control: notch.map(|n| ControlSpec { notch: Some(n), ..Default::default() }),
                 ..Default::default()
             }),
             ..Default::default()
         })
     }
-}
-
-/// Renames request fields to the query parameters they came from.
-fn query_field(e: RequestError) -> RequestError {
-    let field = match e.field.as_str() {
-        "initial_speed_kmh" => "speed_kmh",
-        "adhesion.constant" => "mu",
-        "consist[0].count" => "locomotives",
-        "consist[1].count" => "wagons",
-        "braking.control.notch" => "notch",
-        _ => return e,
-    };
-    RequestError { field: field.to_string(), message: e.message }
 }
 
 /// Predicts the common case from query parameters; the same Prediction as `POST /predict`.
@@ -145,9 +151,6 @@ pub async fn get_predict(
     State(state): State<SharedState>,
     Query(q): Query<PredictQuery>,
 ) -> Result<axum::Json<PredictionResponse>, ServiceError> {
-    let req = q.into_request().map_err(ServiceError::Invalid)?;
-    match state.predict(req, Placement::Admit).await {
-        Err(ServiceError::Invalid(e)) => Err(ServiceError::Invalid(query_field(e))),
-        other => other.map(axum::Json),
-    }
+    let req = q.into_request(&state.limits)?;
+    state.predict(req, Placement::Admit).await.map(axum::Json)
 }

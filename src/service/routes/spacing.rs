@@ -1,6 +1,7 @@
 //! `POST /spacing`: is the gap to the train ahead (or a standing obstacle) enough?
 
-use crate::api::{PredictRequest, RequestError};
+use crate::api::error::num;
+use crate::api::{bounds, PredictRequest, RequestError};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
 use crate::service::state::{Placement, PredictionResponse, SharedState};
@@ -14,11 +15,10 @@ use utoipa::ToSchema;
 pub struct SpacingRequest {
     /// The following train.
     pub follower: PredictRequest,
-    /// Gap from the follower's front to the obstacle or the leader's rear (m), 0–1,000,000.
-    #[schema(minimum = 0, maximum = 1000000)]
+    /// Gap from the follower's front to the obstacle or the leader's rear (m).
     pub gap_m: f64,
-    /// Safety margin added to the follower's stopping distance (m), 0–100,000.
-    #[schema(minimum = 0, maximum = 100000)]
+    /// Safety margin added to the follower's stopping distance (m); the required spacing is
+    /// never less than it.
     pub safety_margin_m: f64,
     /// The leading train, braking at the same moment; absent: a standing obstacle.
     pub leader: Option<PredictRequest>,
@@ -39,8 +39,8 @@ pub enum SpacingStatus {
 /// The spacing answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SpacingResponse {
-    /// follower stopping distance + safety margin − leader stopping distance (m); null when
-    /// the follower does not stop.
+    /// follower stopping distance + safety margin − leader stopping distance (m), at least the
+    /// safety margin; null when the follower does not stop.
     pub required_spacing_m: Option<f64>,
     /// gap − required spacing (m); null when the follower does not stop.
     pub margin_m: Option<f64>,
@@ -55,17 +55,6 @@ pub struct SpacingResponse {
     /// The leader's prediction, when a leader was given.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub leader: Option<PredictionResponse>,
-}
-
-fn check(field: &str, v: f64, hi: f64) -> Result<f64, ServiceError> {
-    if v.is_finite() && (0.0..=hi).contains(&v) {
-        Ok(v)
-    } else {
-        Err(ServiceError::Invalid(RequestError {
-            field: field.into(),
-            message: format!("must be between 0 and {hi}, got {v}"),
-        }))
-    }
 }
 
 fn prefixed(prefix: &str, e: ServiceError) -> ServiceError {
@@ -93,17 +82,19 @@ pub fn assess(
             "the follower does not stop within the simulated distance and time: no gap is enough".to_string(),
         );
     };
-    let required = stop + safety_margin_m - leader_credit_m;
+    // A leader's credit can shorten the spacing to the safety margin, never below it.
+    let required = (stop + safety_margin_m - leader_credit_m).max(safety_margin_m);
     let margin = gap_m - required;
+    let m = |x: f64| num((x * 10.0).round() / 10.0);
     let (status, detail) = if margin < 0.0 {
-        (SpacingStatus::Violation, format!("the gap is {:.1} m short of the required spacing", -margin))
+        (SpacingStatus::Violation, format!("the gap is {} m short of the required spacing", m(-margin)))
     } else if margin < caution_share * required {
         (
             SpacingStatus::Caution,
-            format!("margin {margin:.1} m is below {:.0} % of the required spacing", caution_share * 100.0),
+            format!("margin {} m is below {} % of the required spacing", m(margin), num(caution_share * 100.0)),
         )
     } else {
-        (SpacingStatus::Clear, format!("margin {margin:.1} m"))
+        (SpacingStatus::Clear, format!("margin {} m", m(margin)))
     };
     (Some(required), Some(margin), status, detail)
 }
@@ -117,10 +108,12 @@ pub fn assess(
     request_body = SpacingRequest,
     responses(
         (status = 200, description = "Required spacing, margin and verdict", body = SpacingResponse),
-        (status = 400, description = "Malformed JSON, wrong type or unknown field", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
             headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
+        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Out of bounds; `field` names it (prefixed `follower.` or `leader.`)", body = Problem, content_type = "application/problem+json"),
         (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
@@ -132,8 +125,8 @@ pub async fn post_spacing(
     State(state): State<SharedState>,
     Json(req): Json<SpacingRequest>,
 ) -> Result<axum::Json<SpacingResponse>, ServiceError> {
-    let gap_m = check("gap_m", req.gap_m, 1e6)?;
-    let safety_margin_m = check("safety_margin_m", req.safety_margin_m, 1e5)?;
+    let gap_m = bounds::GAP_M.check("gap_m", req.gap_m)?;
+    let safety_margin_m = bounds::SAFETY_MARGIN_M.check("safety_margin_m", req.safety_margin_m)?;
     let follower = async { state.predict(req.follower, Placement::Admit).await.map_err(|e| prefixed("follower", e)) };
     let leader = async {
         match req.leader {
@@ -143,16 +136,13 @@ pub async fn post_spacing(
     };
     let (follower, leader) = tokio::join!(follower, leader);
     let (follower, leader) = (follower?, leader?);
-    // A leader that does not stop has still travelled at least this far: a safe lower bound.
-    let credit = leader
-        .as_ref()
-        .map(|l| l.prediction.stopping_distance_m.unwrap_or(l.prediction.distance_travelled_m))
-        .unwrap_or(0.0);
+    // A leader that does not stop earns no credit: where it ends up is not known.
+    let credit = leader.as_ref().and_then(|l| l.prediction.stopping_distance_m).unwrap_or(0.0);
     let share = state.settings.spacing.caution_share;
     let (required_spacing_m, margin_m, status, mut detail) =
         assess(follower.prediction.stopping_distance_m, credit, gap_m, safety_margin_m, share);
     if leader.as_ref().is_some_and(|l| !l.prediction.stopped) {
-        detail.push_str("; the leader does not stop, credited with the distance it travelled");
+        detail.push_str("; the leader does not stop, so it is credited with no braking distance");
     }
     Ok(axum::Json(SpacingResponse {
         required_spacing_m,
@@ -179,6 +169,11 @@ mod tests {
         assert_eq!((m, s), (Some(-100.0), SpacingStatus::Violation));
         let (r, _, s, _) = assess(Some(1000.0), 800.0, 400.0, 100.0, 0.1);
         assert_eq!((r, s), (Some(300.0), SpacingStatus::Clear));
+        // A leader's credit never takes the required spacing below the safety margin.
+        let (r, _, _, _) = assess(Some(1000.0), 5000.0, 400.0, 100.0, 0.1);
+        assert_eq!(r, Some(100.0));
+        let (_, _, _, d) = assess(Some(1000.0), 0.0, 1e308, 100.0, 0.1);
+        assert!(d.len() < 40, "{d}");
         let (r, m, s, d) = assess(None, 0.0, 1e6, 0.0, 0.1);
         assert_eq!((r, m, s), (None, None, SpacingStatus::Violation));
         assert!(d.contains("does not stop"));

@@ -1,0 +1,281 @@
+//! Brakes: the motor, the dynamic-brake control (MRAC, PID or a fixed notch), the application
+//! ramp and the seed's low-speed air brake. Defaults come from the engine's own `Default`s.
+
+use crate::api::bounds;
+use crate::api::error::{err, num, RequestError};
+use crate::engine::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind};
+use crate::engine::control::{Arrangement, DesiredOutput, Measurement, MracParams, PidParams, SlopeEstimator};
+use crate::engine::scenario::{Braking, Control};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+super::mirror_enum! {
+    /// Motor type.
+    MotorSpec => MotorKind {
+        /// DC motors, current controlled.
+        Dc,
+        /// AC induction motors, excitation-frequency controlled.
+        Ac,
+    }
+}
+
+super::mirror_enum! {
+    /// Which axles one controller measures and drives.
+    ArrangementSpec => Arrangement {
+        /// Each locomotive axle its own controller (default).
+        PerAxle,
+        /// One controller per locomotive on the first wheelset drives every axle (ch. 5.3.3).
+        FirstAxle,
+    }
+}
+
+/// How a controller measures its plant output y_p.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasurementSpec {
+    /// Default. The dissertation's reading: N/S_T through the calibration curve, with S_T the
+    /// axle's own torque/creep slope at its operating point (what the online estimate converges
+    /// to). Carries the curve's load error at the ideal measurement's cost.
+    Calibrated,
+    /// The same curve with S_T estimated online from creep torque and creepage, transients
+    /// included. MRAC at full fidelity only (elsewhere it reads as `calibrated`); 40–190 times
+    /// the solver steps.
+    Estimated,
+    /// The true F_cr/(μN) of the axle (no locomotive can measure it, it needs μ).
+    Ideal,
+}
+
+impl From<MeasurementSpec> for Measurement {
+    fn from(m: MeasurementSpec) -> Self {
+        match m {
+            MeasurementSpec::Calibrated => Measurement::Calibrated,
+            MeasurementSpec::Ideal => Measurement::Ideal,
+            MeasurementSpec::Estimated => Measurement::Estimated(SlopeEstimator::default()),
+        }
+    }
+}
+
+/// MRAC gains and design (chapter 5). Every field optional with the dissertation's default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MracSpec {
+    /// Adaptation gain γ. Default 500.
+    pub gamma: Option<f64>,
+    /// Reference-model natural frequency (rad/s). Default 5.
+    pub omega_n_rad_s: Option<f64>,
+    /// Reference-model damping ratio. Default 0.7.
+    pub zeta: Option<f64>,
+    /// `per_axle` (default) or `first_axle`.
+    pub arrangement: Option<ArrangementSpec>,
+    /// Desired normalized creep force at low speed. Default 0.75.
+    pub desired_at_low_speed: Option<f64>,
+    /// Desired normalized creep force at high speed. Default 0.55.
+    pub desired_at_high_speed: Option<f64>,
+    /// Speed up to which the low-speed value holds (km/h). Default 40.
+    pub desired_low_speed_kmh: Option<f64>,
+    /// Speed from which the high-speed value holds (km/h); above `desired_low_speed_kmh`.
+    /// Default 90.
+    pub desired_high_speed_kmh: Option<f64>,
+    /// Initial feedforward gain φ₁. Default 1 (the first command is u_c itself).
+    pub initial_phi1: Option<f64>,
+    /// `calibrated` (default), `estimated` or `ideal`: how the controller measures y_p. The
+    /// reduced model has no estimator states: it reads `estimated` as `calibrated`, at the
+    /// static axle loads.
+    pub measurement: Option<MeasurementSpec>,
+    /// Initial feedback gain φ₂. Default 1 (negative feedback from the start, so the
+    /// command falls the moment creep saturates).
+    pub initial_phi2: Option<f64>,
+}
+
+const MRAC: &str = "braking.control.mrac";
+
+impl MracSpec {
+    fn into_params(self) -> Result<MracParams, RequestError> {
+        let d = MracParams::default();
+        let dd = d.desired;
+        let f = |name: &str| format!("{MRAC}.{name}");
+        let desired = DesiredOutput {
+            at_low: bounds::MRAC_DESIRED
+                .check(&f("desired_at_low_speed"), self.desired_at_low_speed.unwrap_or(dd.at_low))?,
+            at_high: bounds::MRAC_DESIRED
+                .check(&f("desired_at_high_speed"), self.desired_at_high_speed.unwrap_or(dd.at_high))?,
+            low_kmh: bounds::MRAC_DESIRED_LOW_KMH
+                .check(&f("desired_low_speed_kmh"), self.desired_low_speed_kmh.unwrap_or(dd.low_kmh))?,
+            high_kmh: bounds::MRAC_DESIRED_HIGH_KMH
+                .check(&f("desired_high_speed_kmh"), self.desired_high_speed_kmh.unwrap_or(dd.high_kmh))?,
+        };
+        if desired.high_kmh <= desired.low_kmh {
+            return Err(err(
+                f("desired_high_speed_kmh"),
+                format!("must exceed desired_low_speed_kmh ({}), got {}", num(desired.low_kmh), num(desired.high_kmh)),
+            ));
+        }
+        Ok(MracParams {
+            gamma: bounds::MRAC_GAMMA.check(&f("gamma"), self.gamma.unwrap_or(d.gamma))?,
+            omega_n_rad_s: bounds::MRAC_OMEGA_N
+                .check(&f("omega_n_rad_s"), self.omega_n_rad_s.unwrap_or(d.omega_n_rad_s))?,
+            zeta: bounds::MRAC_ZETA.check(&f("zeta"), self.zeta.unwrap_or(d.zeta))?,
+            arrangement: self.arrangement.map_or(d.arrangement, Arrangement::from),
+            measurement: self.measurement.map_or(d.measurement, Measurement::from),
+            desired,
+            initial_phi1: bounds::MRAC_INITIAL_PHI
+                .check(&f("initial_phi1"), self.initial_phi1.unwrap_or(d.initial_phi1))?,
+            initial_phi2: bounds::MRAC_INITIAL_PHI
+                .check(&f("initial_phi2"), self.initial_phi2.unwrap_or(d.initial_phi2))?,
+            ..d
+        })
+    }
+}
+
+/// PID gains (the baseline), on the same output and target as the MRAC.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PidSpec {
+    /// Proportional gain. Default 2.
+    pub kp: Option<f64>,
+    /// Integral gain (1/s). Default 60.
+    pub ki: Option<f64>,
+    /// Derivative gain (s). Default 0.
+    pub kd: Option<f64>,
+    /// Derivative filter time constant (s). Default 0.02.
+    pub derivative_filter_s: Option<f64>,
+    /// `per_axle` (default) or `first_axle`.
+    pub arrangement: Option<ArrangementSpec>,
+    /// `calibrated` (default) or `ideal`: the same measured output as the MRAC's.
+    pub measurement: Option<MeasurementSpec>,
+}
+
+const PID: &str = "braking.control.pid";
+
+impl PidSpec {
+    fn into_params(self) -> Result<PidParams, RequestError> {
+        let d = PidParams::default();
+        let f = |name: &str| format!("{PID}.{name}");
+        let measurement = match self.measurement {
+            Some(MeasurementSpec::Estimated) => {
+                return Err(err(
+                    f("measurement"),
+                    "the PID reads `calibrated` or `ideal`; `estimated` (online S_T) is an MRAC option",
+                ))
+            }
+            Some(m) => m.into(),
+            None => d.measurement,
+        };
+        Ok(PidParams {
+            kp: bounds::PID_KP.check(&f("kp"), self.kp.unwrap_or(d.kp))?,
+            ki: bounds::PID_KI.check(&f("ki"), self.ki.unwrap_or(d.ki))?,
+            kd: bounds::PID_KD.check(&f("kd"), self.kd.unwrap_or(d.kd))?,
+            derivative_filter_s: bounds::PID_DERIVATIVE_FILTER_S
+                .check(&f("derivative_filter_s"), self.derivative_filter_s.unwrap_or(d.derivative_filter_s))?,
+            arrangement: self.arrangement.map_or(d.arrangement, Arrangement::from),
+            measurement,
+            ..d
+        })
+    }
+}
+
+/// Dynamic-brake control: exactly one of `mrac`, `notch`, `pid`. Default MRAC.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// Model Reference Adaptive Control (chapter 5), the default.
+    pub mrac: Option<MracSpec>,
+    /// Fixed position 1, 2 or 3 (chapter 4).
+    pub notch: Option<u8>,
+    /// PID baseline.
+    pub pid: Option<PidSpec>,
+}
+
+impl ControlSpec {
+    fn into_control(self) -> Result<Control, RequestError> {
+        match (self.mrac, self.notch, self.pid) {
+            (Some(m), None, None) => Ok(Control::Mrac(m.into_params()?)),
+            (None, Some(p), None) => {
+                if !(1..=3).contains(&p) {
+                    return Err(err("braking.control.notch", format!("must be 1, 2 or 3, got {p}")));
+                }
+                Ok(Control::Notch { position: p })
+            }
+            (None, None, Some(p)) => Ok(Control::Pid(p.into_params()?)),
+            _ => Err(err("braking.control", "give exactly one of mrac, notch, pid")),
+        }
+    }
+}
+
+/// The seed's low-speed air-brake schedule (physics.md §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AirBrakeSpec {
+    /// Speed below which it applies (km/h). Default 15.
+    pub on_below_kmh: Option<f64>,
+    /// Speed at which it is full (km/h), below `on_below_kmh`. Default 5.
+    pub full_at_kmh: Option<f64>,
+    /// Full torque per wheelset (N·m). Default 5,000.
+    pub torque_nm: Option<f64>,
+}
+
+impl AirBrakeSpec {
+    fn into_air_brake(self) -> Result<AirBrake, RequestError> {
+        let d = AirBrake::default();
+        let on = bounds::AIR_ON_BELOW_KMH
+            .check("braking.air_brake.on_below_kmh", self.on_below_kmh.unwrap_or(d.on_below_kmh))?;
+        let full = bounds::AIR_FULL_AT_KMH
+            .check("braking.air_brake.full_at_kmh", self.full_at_kmh.unwrap_or(d.full_at_kmh))?;
+        if full >= on {
+            return Err(err(
+                "braking.air_brake.full_at_kmh",
+                format!("must be below on_below_kmh ({}), got {}", num(on), num(full)),
+            ));
+        }
+        let torque_nm =
+            bounds::AIR_TORQUE_NM.check("braking.air_brake.torque_nm", self.torque_nm.unwrap_or(d.torque_nm))?;
+        Ok(AirBrake { on_below_kmh: on, full_at_kmh: full, torque_nm, ..d })
+    }
+}
+
+fn some_null<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<Option<T>>, D::Error> {
+    Option::<T>::deserialize(d).map(Some)
+}
+
+/// Brakes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BrakingSpec {
+    /// `dc` or `ac` (default `ac`: the SD90MAC is an AC locomotive).
+    pub motor: Option<MotorSpec>,
+    /// Control; default MRAC.
+    pub control: Option<ControlSpec>,
+    /// Delay before the dynamic brake starts (s). Default 1.
+    pub application_delay_s: Option<f64>,
+    /// Rise time to full command (s). Default 4.
+    pub application_ramp_s: Option<f64>,
+    /// Air brake; `null` turns it off. Absent: on (15 → 5 km/h, 5,000 N·m) with DC motors, off
+    /// with AC motors (the seed's AC runs brake dynamically to standstill).
+    #[serde(default, deserialize_with = "some_null", skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<AirBrakeSpec>)]
+    pub air_brake: Option<Option<AirBrakeSpec>>,
+}
+
+impl BrakingSpec {
+    /// The engine's brakes.
+    pub fn into_braking(self) -> Result<Braking, RequestError> {
+        let motor = self.motor.map_or(MotorKind::Ac, MotorKind::from);
+        let control = match self.control {
+            Some(c) => c.into_control()?,
+            None => Control::Mrac(MracParams::default()),
+        };
+        let d = Application::default();
+        let application = Application {
+            delay_s: bounds::APPLICATION_S
+                .check("braking.application_delay_s", self.application_delay_s.unwrap_or(d.delay_s))?,
+            ramp_s: bounds::APPLICATION_S
+                .check("braking.application_ramp_s", self.application_ramp_s.unwrap_or(d.ramp_s))?,
+        };
+        let air_brake = match self.air_brake {
+            None => (motor == MotorKind::Dc).then(AirBrake::default),
+            Some(None) => None,
+            Some(Some(ab)) => Some(ab.into_air_brake()?),
+        };
+        Ok(Braking { motor, dc: DcMotor::default(), ac: AcMotor::default(), control, application, air_brake })
+    }
+}

@@ -1,0 +1,206 @@
+//! Model options: fidelity, couplers, resistance, the integrator and its tolerance, lock-up
+//! threshold, caps, and the chapter-6 disturbances.
+
+use super::Limits;
+use crate::api::bounds;
+use crate::api::error::{err, num, RequestError};
+use crate::engine::coupler::{CouplerLaw, CouplerParams};
+use crate::engine::disturbance::{Disturbance, Target};
+use crate::engine::resistance::ResistanceForm;
+use crate::engine::scenario::{Fidelity, ModelOptions, SolverKind};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// Default coupler slack when `{"slack": {}}` names none (m). Ch. 4.3: 0.03.
+pub const DEFAULT_SLACK_M: f64 = 0.03;
+
+/// Slack coupler parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SlackSpec {
+    /// Dead band (m). Default 0.03.
+    pub slack_m: Option<f64>,
+}
+
+/// Empty parameter object.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Empty {}
+
+/// Coupler law: at most one of `linear` (the default), `slack`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CouplerSpec {
+    /// Linear spring-damper (eq 3.8).
+    pub linear: Option<Empty>,
+    /// With slack (eq 3.7).
+    pub slack: Option<SlackSpec>,
+    /// Stiffness override (N/m). Default 1e9 (Table 4.1).
+    pub stiffness_n_per_m: Option<f64>,
+    /// Damping override (N·s/m). Default 4e8 (Table 4.1).
+    pub damping_ns_per_m: Option<f64>,
+}
+
+impl CouplerSpec {
+    fn into_params(self) -> Result<CouplerParams, RequestError> {
+        let d = CouplerParams::default();
+        let law = match (&self.linear, &self.slack) {
+            (Some(_), Some(_)) => return Err(err("model.coupler", "give either linear or slack, not both")),
+            (_, Some(sl)) => CouplerLaw::Slack {
+                slack_m: bounds::SLACK_M.check("model.coupler.slack.slack_m", sl.slack_m.unwrap_or(DEFAULT_SLACK_M))?,
+            },
+            _ => d.law,
+        };
+        Ok(CouplerParams {
+            stiffness_n_per_m: bounds::COUPLER_STIFFNESS
+                .check("model.coupler.stiffness_n_per_m", self.stiffness_n_per_m.unwrap_or(d.stiffness_n_per_m))?,
+            damping_ns_per_m: bounds::COUPLER_DAMPING
+                .check("model.coupler.damping_ns_per_m", self.damping_ns_per_m.unwrap_or(d.damping_ns_per_m))?,
+            law,
+        })
+    }
+}
+
+super::mirror_enum! {
+    /// Vehicle model.
+    FidelitySpec => Fidelity {
+        /// Multibody chapter-3 model.
+        Full,
+        /// One degree of freedom per vehicle.
+        Reduced,
+    }
+}
+
+super::mirror_enum! {
+    /// Davis form.
+    ResistanceSpec => ResistanceForm {
+        /// Correct SI form (default).
+        Arema,
+        /// The dissertation's form.
+        Seed,
+    }
+}
+
+super::mirror_enum! {
+    /// Integrator.
+    SolverSpec => SolverKind {
+        /// Implicit Rosenbrock (default).
+        Implicit,
+        /// Explicit Dormand–Prince, steps ≤ 1 ms.
+        ExplicitReference,
+    }
+}
+
+super::mirror_enum! {
+    /// What a robustness disturbance scales (chapter 6).
+    DisturbanceTargetSpec => Target {
+        /// Coupler stiffness and damping together.
+        CouplerStiffnessAndDamping,
+        /// Primary suspension stiffness and damping.
+        PrimarySuspension,
+        /// The creepage the wheel–rail contact sees.
+        LongitudinalCreepage,
+        /// The normal load the wheel–rail contact sees.
+        NormalLoad,
+        /// The dynamic-brake torque delivered.
+        BrakingTorque,
+    }
+}
+
+/// A square-wave disturbance: factor 1 + amplitude until the first switch time, then the sign
+/// alternates at each switch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// What it scales.
+    pub target: DisturbanceTargetSpec,
+    /// Relative amplitude (chapter 6: 0.25 or 0.2).
+    pub amplitude: f64,
+    /// Switch times (s), strictly increasing, 0–10,000 (chapter 6: 15, 30, 45, 60).
+    pub switch_times_s: Vec<f64>,
+}
+
+/// Most disturbances in one request.
+const MAX_DISTURBANCES: usize = 16;
+
+fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Disturbance>, RequestError> {
+    if specs.len() > MAX_DISTURBANCES {
+        return Err(err("model.disturbances", format!("at most {MAX_DISTURBANCES}, got {}", specs.len())));
+    }
+    specs
+        .into_iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let path = format!("model.disturbances[{i}]");
+            let amplitude = bounds::DISTURBANCE_AMPLITUDE.check(&format!("{path}.amplitude"), d.amplitude)?;
+            if d.switch_times_s.len() > limits.max_table_rows {
+                return Err(err(format!("{path}.switch_times_s"), format!("at most {} times", limits.max_table_rows)));
+            }
+            let mut last = f64::NEG_INFINITY;
+            for (k, &t) in d.switch_times_s.iter().enumerate() {
+                let field = format!("{path}.switch_times_s[{k}]");
+                let t = bounds::SWITCH_TIME_S.check(&field, t)?;
+                if t <= last {
+                    return Err(err(field, format!("must be strictly increasing, {} follows {}", num(t), num(last))));
+                }
+                last = t;
+            }
+            Ok(Disturbance { target: d.target.into(), amplitude, switch_times_s: d.switch_times_s })
+        })
+        .collect()
+}
+
+/// Model options.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// `full` (default) or `reduced`.
+    pub fidelity: Option<FidelitySpec>,
+    /// Coupler law.
+    pub coupler: Option<CouplerSpec>,
+    /// `arema` (default) or `seed`.
+    pub resistance: Option<ResistanceSpec>,
+    /// Aerodynamic drag on (default true).
+    pub aero_drag: Option<bool>,
+    /// `implicit` (default) or `explicit_reference`.
+    pub solver: Option<SolverSpec>,
+    /// Relative tolerance. Default 1e-6.
+    pub rtol: Option<f64>,
+    /// Creepage counted as a slide. Default 0.05.
+    pub lockup_creepage: Option<f64>,
+    /// Low-speed threshold (m/s). Default 0.01.
+    pub low_speed_mps: Option<f64>,
+    /// Distance cap (m). Default 30,000.
+    pub max_distance_m: Option<f64>,
+    /// Time cap (s). Default 1,800.
+    pub max_time_s: Option<f64>,
+    /// Integrate an energy audit (default false).
+    pub energy_audit: Option<bool>,
+    /// Square-wave plant disturbances for robustness studies (default none).
+    pub disturbances: Option<Vec<DisturbanceSpec>>,
+}
+
+impl ModelSpec {
+    /// The engine's model options.
+    pub fn into_options(self, limits: &Limits) -> Result<ModelOptions, RequestError> {
+        let d = ModelOptions::default();
+        Ok(ModelOptions {
+            fidelity: self.fidelity.map_or(d.fidelity, Fidelity::from),
+            coupler: self.coupler.unwrap_or_default().into_params()?,
+            resistance: self.resistance.map_or(d.resistance, ResistanceForm::from),
+            aero_drag: self.aero_drag.unwrap_or(d.aero_drag),
+            solver: self.solver.map_or(d.solver, SolverKind::from),
+            rtol: bounds::RTOL.check("model.rtol", self.rtol.unwrap_or(d.rtol))?,
+            contact: d.contact,
+            lockup_creepage: bounds::LOCKUP_CREEPAGE
+                .check("model.lockup_creepage", self.lockup_creepage.unwrap_or(d.lockup_creepage))?,
+            low_speed_mps: bounds::LOW_SPEED_MPS
+                .check("model.low_speed_mps", self.low_speed_mps.unwrap_or(d.low_speed_mps))?,
+            max_distance_m: bounds::MAX_DISTANCE_M
+                .check("model.max_distance_m", self.max_distance_m.unwrap_or(d.max_distance_m))?,
+            max_time_s: bounds::MAX_TIME_S.check("model.max_time_s", self.max_time_s.unwrap_or(d.max_time_s))?,
+            energy_audit: self.energy_audit.unwrap_or(d.energy_audit),
+            disturbances: disturbances(self.disturbances.unwrap_or_default(), limits)?,
+        })
+    }
+}
