@@ -80,13 +80,15 @@ fn examples(text: &str) -> (Vec<Example>, Option<String>) {
             };
             let mut command = first.to_string();
             i += 1;
-            while command.ends_with('\\') && i < block.len() {
+            // Continued by a trailing backslash, or inside a quoted string that spans lines.
+            while (command.ends_with('\\') || command.matches('\'').count() % 2 == 1) && i < block.len() {
                 command.push('\n');
                 command.push_str(block[i].1);
                 i += 1;
             }
             let mut expected = Vec::new();
-            let first = block.get(i).map_or(0, |b| b.0 - 1);
+            // 0-based line of the output's start: the line after the command when it has none.
+            let first = block.get(i).map_or(block[i - 1].0, |b| b.0 - 1);
             while i < block.len() && !block[i].1.starts_with("$ ") {
                 expected.push(block[i].1);
                 i += 1;
@@ -177,21 +179,28 @@ fn masked(actual: &str) -> String {
             continue;
         }
         let mut l = mask_uuids(line);
-        for key in ["\"wall_time_ms\":", "\"wall_time_ms\": "] {
-            while let Some(i) = l.find(key) {
-                let start = i + key.len();
-                let end = l[start..]
-                    .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
-                    .map_or(l.len(), |e| start + e);
-                l = format!("{}\"wall_time_ms\":…{}", &l[..i], &l[end..]);
-                if !l[i + 16..].contains(key) {
-                    break;
-                }
-            }
-        }
+        l = mask_number_after(&l, "\"wall_time_ms\":");
         out.push(l);
     }
     out.join("\n")
+}
+
+/// Every number right after `key` replaced by `…`.
+fn mask_number_after(line: &str, key: &str) -> String {
+    let mut out = String::new();
+    let mut rest = line;
+    while let Some(i) = rest.find(key) {
+        let start = i + key.len();
+        out.push_str(&rest[..start]);
+        let spaces = rest[start..].len() - rest[start..].trim_start().len();
+        out.push_str(&rest[start..start + spaces]);
+        let tail = &rest[start + spaces..];
+        let n = tail.find(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | 'e' | '-' | '+'))).unwrap_or(tail.len());
+        out.push('…');
+        rest = &tail[n..];
+    }
+    out.push_str(rest);
+    out
 }
 
 fn mask_uuids(line: &str) -> String {
