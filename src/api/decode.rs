@@ -22,7 +22,16 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 pub fn json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     let bytes = bytes.strip_prefix(BOM).unwrap_or(bytes);
     let mut de = serde_json::Deserializer::from_slice(bytes);
-    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| json_error(&e))?;
+    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let mut d = json_error(&e);
+        // A syntax error inside text that is valid JSON is serde_json's word for an object
+        // of "exactly one of" forms given none or several keys.
+        let valid = serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok();
+        if valid && e.inner().classify() == serde_json::error::Category::Syntax && !d.field.is_empty() {
+            d.message = located(e.inner(), "must name exactly one of its forms (one key; see the schema's oneOf)");
+        }
+        d
+    })?;
     de.end().map_err(|e| DecodeError { field: String::new(), message: located(&e, "text after the JSON value") })?;
     Ok(value)
 }
@@ -229,6 +238,27 @@ mod tests {
         assert!(e.message.contains("ends early"), "{}", e.message);
         let e = fail(r#"{"speed_kmh": 80, "items": []} x"#);
         assert!(e.message.contains("text after"), "{}", e.message);
+    }
+
+    #[test]
+    fn one_of_forms_with_no_or_two_keys_say_so() {
+        #[derive(Debug, Deserialize)]
+        #[serde(rename_all = "snake_case")]
+        #[allow(dead_code)]
+        enum Form {
+            A(u8),
+            B(u8),
+        }
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code)]
+        struct Holder {
+            form: Form,
+        }
+        for text in [r#"{"form": {}}"#, r#"{"form": {"a": 1, "b": 2}}"#] {
+            let e = json::<Holder>(text.as_bytes()).unwrap_err();
+            assert_eq!(e.field, "form", "{text}");
+            assert!(e.message.starts_with("must name exactly one of its forms"), "{text}: {}", e.message);
+        }
     }
 
     #[test]

@@ -13,9 +13,6 @@ use axum::http::header::AUTHORIZATION;
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-/// Shortest token accepted in the configuration (bytes).
-pub const MIN_TOKEN_LEN: usize = 16;
-
 /// Equality of two byte strings in time that depends only on their lengths, not on where they
 /// differ.
 pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {

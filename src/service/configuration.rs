@@ -9,6 +9,9 @@ use std::time::Duration;
 /// The documented defaults, compiled in so `ptc-brake serve` needs no file.
 pub const DEFAULT_TOML: &str = include_str!("../../config/default.toml");
 
+/// Shortest bearer token accepted in `auth.tokens` (bytes): short tokens are guessable.
+pub const MIN_TOKEN_LEN: usize = 16;
+
 /// Environment variable prefix; sections and keys are separated by `__`.
 pub const ENV_PREFIX: &str = "PTC_BRAKE";
 
@@ -228,8 +231,8 @@ impl Settings {
             return invalid("spacing.caution_share", "must be a non-negative number");
         }
         for t in &self.auth.tokens {
-            if t.len() < crate::service::auth::MIN_TOKEN_LEN {
-                return invalid("auth.tokens", "every token must have at least 16 characters");
+            if t.len() < MIN_TOKEN_LEN {
+                return invalid("auth.tokens", &format!("every token must have at least {MIN_TOKEN_LEN} characters"));
             }
             if !t.bytes().all(|b| b.is_ascii_graphic()) {
                 return invalid("auth.tokens", "tokens may only contain visible ASCII characters (no spaces)");

@@ -174,30 +174,30 @@ impl PidSpec {
     }
 }
 
-/// Dynamic-brake control: exactly one of `mrac`, `notch`, `pid`. Default MRAC.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ControlSpec {
+/// Dynamic-brake control: exactly one of `mrac`, `notch`, `pid` (an object with one key).
+/// Default MRAC.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum ControlSpec {
     /// Model Reference Adaptive Control (chapter 5), the default.
-    pub mrac: Option<MracSpec>,
+    Mrac(MracSpec),
     /// Fixed position 1, 2 or 3 (chapter 4).
-    pub notch: Option<u8>,
+    Notch(u8),
     /// PID baseline.
-    pub pid: Option<PidSpec>,
+    Pid(PidSpec),
 }
 
 impl ControlSpec {
     fn into_control(self) -> Result<Control, RequestError> {
-        match (self.mrac, self.notch, self.pid) {
-            (Some(m), None, None) => Ok(Control::Mrac(m.into_params()?)),
-            (None, Some(p), None) => {
+        match self {
+            ControlSpec::Mrac(m) => Ok(Control::Mrac(m.into_params()?)),
+            ControlSpec::Notch(p) => {
                 if !(1..=3).contains(&p) {
                     return Err(err("braking.control.notch", format!("must be 1, 2 or 3, got {p}")));
                 }
                 Ok(Control::Notch { position: p })
             }
-            (None, None, Some(p)) => Ok(Control::Pid(p.into_params()?)),
-            _ => Err(err("braking.control", "give exactly one of mrac, notch, pid")),
+            ControlSpec::Pid(p) => Ok(Control::Pid(p.into_params()?)),
         }
     }
 }

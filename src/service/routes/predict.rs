@@ -120,7 +120,7 @@ impl PredictQuery {
             adhesion: AdhesionSpec { constant: Some(mu), ..Default::default() },
             braking: Some(BrakingSpec {
                 motor: self.motor,
-                control: notch.map(|n| ControlSpec { notch: Some(n), ..Default::default() }),
+                control: notch.map(ControlSpec::Notch),
                 ..Default::default()
             }),
             ..Default::default()
