@@ -121,6 +121,7 @@ pub fn router(state: SharedState) -> Router {
         .route("/readyz", get(routes::health::readyz))
         .route("/metrics", get(routes::metrics::metrics))
         .route("/openapi.json", get(routes::openapi::openapi_json))
+        .route("/dashboard", get(routes::dashboard::dashboard))
         .merge(SwaggerUi::new("/docs").config(utoipa_swagger_ui::Config::from("/openapi.json")))
         .fallback(|| async { ServiceError::NotFound })
         .method_not_allowed_fallback(|| async { ServiceError::MethodNotAllowed })

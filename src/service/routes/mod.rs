@@ -2,6 +2,7 @@
 //! answer.
 
 pub mod batch;
+pub mod dashboard;
 pub mod health;
 pub mod metrics;
 pub mod openapi;
