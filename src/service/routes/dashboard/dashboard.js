@@ -12,8 +12,8 @@
   const DEMO_LINE = [
     { name: "M 210 mixed", locomotives: 2, wagons: 6, load: "wagon_loaded", speed: 60, mu: 0.3, motor: "ac", control: "mrac", gap: 0 },
     { name: "U 415 grain", locomotives: 1, wagons: 8, load: "wagon_loaded", speed: 70, mu: 0.25, motor: "dc", control: "notch3", gap: 1400 },
-    { name: "E 102 empties", locomotives: 1, wagons: 10, load: "wagon_empty", speed: 80, mu: 0.35, motor: "ac", control: "pid", gap: 600 },
-    { name: "L 77 local", locomotives: 1, wagons: 3, load: "wagon_loaded", speed: 50, mu: 0.15, motor: "dc", control: "notch2", gap: 250 },
+    { name: "L 77 local", locomotives: 1, wagons: 4, load: "wagon_loaded", speed: 90, mu: 0.12, motor: "dc", control: "notch2", gap: 600 },
+    { name: "E 102 empties", locomotives: 1, wagons: 10, load: "wagon_empty", speed: 100, mu: 0.1, motor: "ac", control: "pid", gap: 500 },
   ];
 
   // Sent only when the service's PredictRequest schema declares `uncertainty`, and then only
@@ -388,15 +388,21 @@
       ? p.distribution.quantiles.find((q) => Math.abs(q.p - 0.95) < 1e-9) : null;
     if (q95) setValue($(".p95-m", li), q95.stopping_distance_m === null ? "beyond the samples that stop" : fmt(q95.stopping_distance_m, 1) + " m", q95.stopping_distance_m);
     else if (p.distribution) setValue($(".p95-m", li), "no 0.95 quantile in the answer", null, true);
-    else if (state.caps.uncertaintyKeys) setValue($(".p95-m", li), "no distribution in the answer", null, true);
-    else setValue($(".p95-m", li), "needs an uncertainty set: not offered by this service yet", null, true);
+    else if (state.caps.uncertaintyKeys) setValue($(".p95-m", li), "no distribution in this answer", null, true);
+    else setValue($(".p95-m", li), "not offered yet (uncertainty)", null, true);
 
     const spacingDd = $(".spacing", li);
     if (r.spacing && r.spacing.ok) {
       const s = r.spacing.data;
       const against = index === 0 ? "stop target" : "train ahead";
-      const text = s.margin_m === null ? s.status + ": " + s.detail : s.status + " · margin " + fmt(s.margin_m, 0) + " m to the " + against + " (needs " + fmt(s.required_spacing_m, 0) + " m)";
-      setValue(spacingDd, text, s.margin_m);
+      if (s.margin_m === null) setValue(spacingDd, s.status + ": " + s.detail, null);
+      else {
+        setValue(spacingDd, s.status + " · margin " + fmt(s.margin_m, 0) + " m", s.margin_m);
+        const sub = document.createElement("span");
+        sub.className = "muted sub";
+        sub.textContent = "needs " + fmt(s.required_spacing_m, 0) + " m to the " + against;
+        spacingDd.appendChild(sub);
+      }
       spacingDd.dataset.status = s.status;
       spacingDd.title = s.detail;
     } else if (r.spacing) {
@@ -416,7 +422,7 @@
       setValue(enforcementDd, "not assessed", null);
       showProblem(r.enforcement.problem, index, index - 1);
     } else {
-      setValue(enforcementDd, "needs POST /enforcement: not offered by this service yet", null, true);
+      setValue(enforcementDd, "not offered yet (/enforcement)", null, true);
     }
 
     setValue($(".coupler-max", li), fmt(p.max_coupler_force_kn, 0) + " kN of " + fmt(p.coupler_limit_kn, 0) + (p.coupler_limit_exceeded ? " kN: limit exceeded" : " kN"), p.max_coupler_force_kn);
@@ -515,13 +521,16 @@
     const width = Math.max(1, (f.sx(1.5) - f.sx(0.5)) * 0.35);
     for (const c of env) {
       const x = f.sx(c.coupler);
-      svg("rect", { x: x - width, y: f.sy(0), width, height: Math.max(0, f.sy(-c.max_buff_kn) - f.sy(0)), class: "buff" }, node)
+      svg("rect", { x: x - width, y: f.sy(0), width, height: Math.max(0, f.sy(-c.max_buff_kn) - f.sy(0)), class: "buff bar" }, node)
         .appendChild(document.createElementNS(SVG_NS, "title")).textContent = "coupler " + c.coupler + ": buff " + fmt(c.max_buff_kn, 1) + " kN";
-      svg("rect", { x, y: f.sy(c.max_draft_kn), width, height: Math.max(0, f.sy(0) - f.sy(c.max_draft_kn)), class: "draft" }, node)
+      svg("rect", { x, y: f.sy(c.max_draft_kn), width, height: Math.max(0, f.sy(0) - f.sy(c.max_draft_kn)), class: "draft bar" }, node)
         .appendChild(document.createElementNS(SVG_NS, "title")).textContent = "coupler " + c.coupler + ": draft " + fmt(c.max_draft_kn, 1) + " kN";
     }
     svg("line", { x1: f.m.l, x2: f.w - f.m.r, y1: f.sy(0), y2: f.sy(0), class: "axis" }, node);
-    svgText(node, f.w - f.m.r - 2, f.m.t + 12, "buff ▇  draft ▇", { "text-anchor": "end", class: "label-muted" });
+    svg("rect", { x: f.w - f.m.r - 92, y: f.m.t + 4, width: 9, height: 9, class: "buff" }, node);
+    svgText(node, f.w - f.m.r - 80, f.m.t + 12, "buff", { class: "label-muted" });
+    svg("rect", { x: f.w - f.m.r - 46, y: f.m.t + 4, width: 9, height: 9, class: "draft" }, node);
+    svgText(node, f.w - f.m.r - 34, f.m.t + 12, "draft", { class: "label-muted" });
   }
 
   function drawHistogram(node, d) {
