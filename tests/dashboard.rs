@@ -77,9 +77,11 @@ impl Driver {
         };
         let t0 = Instant::now();
         loop {
-            let ready = async { driver.http.get(format!("{}/status", driver.base)).send().await.ok()?.json::<Value>().await.ok() }
-                .await
-                .is_some_and(|v| v["value"]["ready"] == true);
+            let ready = async {
+                driver.http.get(format!("{}/status", driver.base)).send().await.ok()?.json::<Value>().await.ok()
+            }
+            .await
+            .is_some_and(|v| v["value"]["ready"] == true);
             if ready {
                 break;
             }
@@ -285,7 +287,8 @@ async fn check_against_api(app: &TestApp, page: &Value) {
 async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     session.post("/url", json!({"url": app.url("/dashboard")})).await;
     // The window's size includes the browser's own frame: size it for a 1280×800 viewport.
-    let frame = session.js("return [window.outerWidth - window.innerWidth, window.outerHeight - window.innerHeight];").await;
+    let frame =
+        session.js("return [window.outerWidth - window.innerWidth, window.outerHeight - window.innerHeight];").await;
     let extra = |i: usize| frame[i].as_i64().unwrap_or(0);
     session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
     session.wait_for("a 1280×800 viewport", "window.innerWidth === 1280 && window.innerHeight === 800").await;
@@ -299,6 +302,13 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     assert_eq!(page["foreign"], json!([]), "nothing loaded from elsewhere");
     assert!(page["note"].as_str().is_some_and(|n| n.contains("/enforcement")), "the muted note names what is missing");
     check_against_api(&app, &page).await;
+    let first_round_ms = session.js("return document.getElementById('service-status').dataset.lastRoundMs;").await;
+    println!("first round of predictions and spacings, as the page timed it: {} ms", number(&first_round_ms));
+    session.screenshot(&shots.join("dashboard-1280x800.png")).await;
+    // The whole page at 1280 px wide, for the README.
+    let height = session.js("return document.documentElement.scrollHeight;").await.as_i64().expect("height");
+    session.post("/window/rect", json!({"width": 1280 + extra(0), "height": height + extra(1)})).await;
+    session.wait_for("a viewport as tall as the page", &format!("window.innerHeight >= {height}")).await;
     let shot = if std::env::var("PTC_SAVE_SCREENSHOT").is_ok_and(|v| v == "1") {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("docs/figures/dashboard.png")
     } else {
@@ -335,7 +345,10 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         ))
         .await;
     assert_eq!(shown["invalid"], "true", "{shown}");
-    assert!(shown["text"].as_str().is_some_and(|t| t.contains("250") && t.contains("300")), "the bound and the value: {shown}");
+    assert!(
+        shown["text"].as_str().is_some_and(|t| t.contains("250") && t.contains("300")),
+        "the bound and the value: {shown}"
+    );
     assert_eq!(shown["beside"], true);
     assert_eq!(shown["status"], "error");
 

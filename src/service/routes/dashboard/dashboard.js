@@ -527,10 +527,6 @@
         .appendChild(document.createElementNS(SVG_NS, "title")).textContent = "coupler " + c.coupler + ": draft " + fmt(c.max_draft_kn, 1) + " kN";
     }
     svg("line", { x1: f.m.l, x2: f.w - f.m.r, y1: f.sy(0), y2: f.sy(0), class: "axis" }, node);
-    svg("rect", { x: f.w - f.m.r - 92, y: f.m.t + 4, width: 9, height: 9, class: "buff" }, node);
-    svgText(node, f.w - f.m.r - 80, f.m.t + 12, "buff", { class: "label-muted" });
-    svg("rect", { x: f.w - f.m.r - 46, y: f.m.t + 4, width: 9, height: 9, class: "draft" }, node);
-    svgText(node, f.w - f.m.r - 34, f.m.t + 12, "draft", { class: "label-muted" });
   }
 
   function drawHistogram(node, d) {
