@@ -341,7 +341,8 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
             "const i = document.querySelector('{card} [data-key=speed]');
              const e = document.getElementById(i.getAttribute('aria-describedby'));
              return {{invalid: i.getAttribute('aria-invalid'), text: e.textContent, beside: e.parentElement === i.parentElement,
-                      status: document.querySelector('{card}').dataset.status}};"
+                      status: document.querySelector('{card}').dataset.status,
+                      behind: document.querySelector('{card} + li').dataset.status}};"
         ))
         .await;
     assert_eq!(shown["invalid"], "true", "{shown}");
@@ -351,6 +352,7 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     );
     assert_eq!(shown["beside"], true);
     assert_eq!(shown["status"], "error");
+    assert_eq!(shown["behind"], "unknown", "the train behind has nothing to be spaced against");
 
     // Keyboard: labels name every input, and Tab goes from one field to the next.
     let unlabelled = session

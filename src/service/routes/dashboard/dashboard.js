@@ -349,7 +349,8 @@
   function statusOf(r) {
     if (!r.prediction.ok) return "error";
     if (r.spacing && r.spacing.ok) return r.spacing.data.status;
-    return r.spacing ? "error" : "pending";
+    // No spacing request was made: the train ahead has no prediction to compare with.
+    return r.spacing ? "error" : "unknown";
   }
 
   function setValue(dd, text, value, muted) {
