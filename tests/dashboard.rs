@@ -164,6 +164,11 @@ impl Session {
         self.post(&format!("/element/{id}/value"), json!({"text": text})).await;
     }
 
+    async fn click(&self, css: &str) {
+        let id = self.element(css).await;
+        self.post(&format!("/element/{id}/click"), json!({})).await;
+    }
+
     /// Polls `condition` (a JS expression) until it is true.
     async fn wait_for(&self, what: &str, condition: &str) {
         let t0 = Instant::now();
@@ -362,6 +367,29 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     session.type_into(&format!("{card} [data-key=locomotives]"), "1\u{E004}").await;
     let focused = session.js("return document.activeElement.dataset.key || document.activeElement.id;").await;
     assert_eq!(focused, "wagons", "Tab moves from locomotives to wagons");
+
+    // Add a train at the rear, then remove it again.
+    let round = session.js("return Number(document.body.dataset.round);").await.as_u64().expect("round");
+    let cards = trains.len();
+    session.click("#add-train").await;
+    session
+        .wait_for("the added train's prediction", &format!("Number(document.body.dataset.round) > {round} && document.querySelectorAll('#trains > li').length === {}", cards + 1))
+        .await;
+    let added = session
+        .js(&format!(
+            "return document.querySelector('#trains > li:nth-child({}) .stop-m').dataset.value || null;",
+            cards + 1
+        ))
+        .await;
+    assert!(number(&added) > 0.0, "the new train has a stopping distance: {added}");
+    session.click(&format!("#trains > li:nth-child({}) .remove", cards + 1)).await;
+    session.wait_for("the removal", &format!("document.querySelectorAll('#trains > li').length === {cards}")).await;
+
+    // An empty line setting is caught in the page, beside its input.
+    session.type_into("#safety-margin", "\u{E007}").await;
+    let margin_error = session.js("return document.getElementById('safety-margin-err').textContent;").await;
+    assert_eq!(margin_error, "enter a number");
+    session.type_into("#safety-margin", "100").await;
 
     // A narrow screen: one column, nothing wider than the window.
     session.post("/window/rect", json!({"width": 390, "height": 844})).await;

@@ -317,9 +317,12 @@
 
   async function recompute() {
     const generation = ++state.generation;
-    const line = readLine();
     clearErrors();
-    if (!line) return;
+    const line = readLine();
+    if (!line) {
+      document.body.dataset.state = "invalid";
+      return;
+    }
     document.body.dataset.state = "computing";
     const started = performance.now();
     const trains = state.trains.slice();
