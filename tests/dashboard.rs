@@ -232,7 +232,7 @@ return {
       stop_value: dd('stop-m').dataset.value || null, stop_text: dd('stop-m').textContent,
       spacing_status: dd('spacing').dataset.status || null, margin_value: dd('spacing').dataset.value || null,
       card_status: li.dataset.status, badge: li.querySelector('.badge').textContent,
-      speed_points: (li.querySelector('.speed-plot polyline.curve') || {getAttribute: () => ''}).getAttribute('points').split(' ').length,
+      speed_points: (li.querySelector('.speed-plot polyline.curve:not(.marker)') || {getAttribute: () => ''}).getAttribute('points').split(' ').length,
       coupler_bars: li.querySelectorAll('.coupler-plot rect.buff.bar').length,
     };
   }),
@@ -404,6 +404,111 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
 
     let errors = session.js("return window.__dashboardErrors;").await;
     assert_eq!(errors, json!([]), "console errors or uncaught exceptions on the page");
+
+    future_fields(&session, &app, &shots, &frame).await;
+}
+
+/// Stands in for the parts of the service that do not exist yet, in the browser only: answers
+/// with the shapes of `ptc.md` (`uncertainty` in the schema, `distribution`, `POST
+/// /enforcement`) and `airbrake.md` (a per-vehicle cylinder-pressure trace), built around the
+/// real service's answers, so that the page's drawing of them runs and is checked now. The
+/// numbers are placeholders for rendering, not predictions.
+const FUTURE_SERVICE: &str = r#"
+(() => {
+  const real = window.fetch.bind(window);
+  const json = (v) => new Response(JSON.stringify(v), { status: 200, headers: { "content-type": "application/json" } });
+  window.__sentUncertainty = [];
+  const strip = (r) => { if (r && r.uncertainty) { window.__sentUncertainty.push(Object.keys(r.uncertainty)); delete r.uncertainty; } return r; };
+  const forward = async (path, init, body) => (await real(path, Object.assign({}, init, { body: JSON.stringify(body) }))).json();
+  window.fetch = async (path, init) => {
+    init = init || {};
+    if (path === "/openapi.json") {
+      const doc = await (await real(path, init)).json();
+      doc.components.schemas.PredictRequest.properties.uncertainty = { type: "object", properties: {
+        adhesion_relative_sd: { type: "number" }, samples: { type: "integer" }, seed: { type: "integer" }, confidence: { type: "array" } } };
+      doc.paths["/enforcement"] = { post: {} };
+      return json(doc);
+    }
+    if (path === "/predict") {
+      const p = await forward(path, init, strip(JSON.parse(init.body)));
+      const d = p.stopping_distance_m;
+      p.distribution = { samples: 100, seed: 7, nominal_m: d, mean_m: d, sd_m: 0.05 * d, not_stopped_share: 0,
+        quantiles: [{ p: 0.5, stopping_distance_m: d, ci95_m: [0.99 * d, 1.01 * d] }, { p: 0.95, stopping_distance_m: 1.1 * d, ci95_m: [1.08 * d, 1.12 * d] }],
+        histogram: { edges_m: [0.9 * d, 0.95 * d, d, 1.05 * d, 1.1 * d, 1.15 * d], counts: [5, 20, 40, 25, 10] } };
+      const vehicles = p.coupler_envelope.length + 1;
+      p.trace.brake_cylinder_kpa = p.trace.time_s.map((t) => Array.from({ length: vehicles }, (_, i) => Math.max(0, 441 * (1 - Math.exp(-(t - 0.5 * i) / 7)))));
+      return json(p);
+    }
+    if (path === "/spacing") {
+      const b = JSON.parse(init.body);
+      strip(b.follower); strip(b.leader);
+      return json(await forward(path, init, b));
+    }
+    if (path === "/enforcement") {
+      const b = JSON.parse(init.body);
+      const p = await forward("/predict", init, strip(b.train));
+      const v_mps = b.train.initial_speed_kmh / 3.6;
+      const braking = p.stopping_distance_m;
+      const enforcement = b.target.distance_m - braking - 2 * v_mps;
+      const warning = enforcement - 10 * v_mps;
+      return json({ status: enforcement <= 0 ? "enforce" : warning <= 0 ? "warning" : "clear", braking_distance_m: braking,
+        enforcement_distance_m: enforcement, warning_distance_m: warning,
+        curve: [{ speed_kmh: 0, braking_distance_m: 0, braking_start_m: b.target.distance_m },
+                { speed_kmh: b.train.initial_speed_kmh, braking_distance_m: braking, braking_start_m: b.target.distance_m - braking }] });
+    }
+    return real(path, init);
+  };
+})();
+"#;
+
+/// The page with the fields the service will gain: each is drawn, with no page error.
+async fn future_fields(session: &Session, app: &TestApp, shots: &Path, frame: &Value) {
+    let extra = |i: usize| frame[i].as_i64().unwrap_or(0);
+    session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
+    session
+        .post(
+            "/goog/cdp/execute",
+            json!({"cmd": "Page.addScriptToEvaluateOnNewDocument", "params": {"source": FUTURE_SERVICE}}),
+        )
+        .await;
+    session.post("/url", json!({"url": app.url("/dashboard")})).await;
+    session.wait_for("the first predictions with the future fields", "Number(document.body.dataset.round) >= 1").await;
+    let seen = session
+        .js(r#"
+          const li = document.querySelector('#trains > li:nth-child(2)');
+          return {
+            nominal: li.querySelector('.stop-m').dataset.value, p95: li.querySelector('.p95-m').dataset.value,
+            histogram_hidden: li.querySelector('.histogram-figure').hidden,
+            bars: li.querySelectorAll('.histogram-plot rect').length,
+            cylinder_hidden: li.querySelector('.cylinder-figure').hidden,
+            cells: li.querySelectorAll('.cylinder-plot rect').length,
+            samples: li.querySelector('.speed-plot polyline.curve:not(.marker)').getAttribute('points').split(' ').length,
+            couplers: li.querySelectorAll('.coupler-plot rect.buff.bar').length,
+            enforcement: li.querySelector('.enforcement').textContent,
+            labels: Array.from(li.querySelectorAll('.speed-plot text')).map(t => t.textContent).join(' | '),
+            note: document.getElementById('capabilities').textContent,
+            sent: window.__sentUncertainty, errors: window.__dashboardErrors,
+          };"#)
+        .await;
+    let nominal = number(&seen["nominal"]);
+    assert_eq!(number(&seen["p95"]), 1.1 * nominal, "P95 from the distribution: {seen}");
+    assert_eq!((seen["histogram_hidden"].clone(), seen["bars"].clone()), (json!(false), json!(5)), "{seen}");
+    let vehicles = seen["couplers"].as_u64().expect("couplers") + 1;
+    assert_eq!(seen["cylinder_hidden"], false, "{seen}");
+    assert_eq!(
+        seen["cells"].as_u64(),
+        seen["samples"].as_u64().map(|n| n * vehicles),
+        "one cell per sample and vehicle: {seen}"
+    );
+    assert!(seen["enforcement"].as_str().is_some_and(|t| t.contains("brake within")), "{seen}");
+    let labels = seen["labels"].as_str().unwrap_or_default();
+    assert!(labels.contains("warning") && labels.contains("enforcement"), "markers on the speed plot: {labels}");
+    assert!(seen["note"].as_str().is_some_and(|n| !n.contains("/enforcement") && !n.contains("uncertainty")), "{seen}");
+    let known = json!(["adhesion_relative_sd", "samples", "seed", "confidence"]);
+    let sent = seen["sent"].as_array().expect("sent");
+    assert!(!sent.is_empty() && sent.iter().all(|k| *k == known), "only the keys the schema declares: {seen}");
+    assert_eq!(seen["errors"], json!([]), "page errors with the future fields");
+    session.screenshot(&shots.join("dashboard-future-fields.png")).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -579,7 +579,7 @@
         svg("rect", { x: f.sx(times[i]), y: f.sy(j + 1.5), width: dx, height: dy, fill: "rgb(" + Math.round(255 - 180 * level) + "," + Math.round(255 - 200 * level) + "," + Math.round(255 - 90 * level) + ")" }, node);
       });
     });
-    svgText(node, f.w - f.m.r - 2, f.m.t + 12, series.name + ": 0 to " + fmt(pmax, 0), { "text-anchor": "end", class: "label-muted" });
+    svgText(node, f.w - f.m.r, f.m.t - 2, series.name + ": white 0, dark " + fmt(pmax, 0), { "text-anchor": "end", class: "label-muted" });
   }
 
   // The line at the brake request: the first train's front at 0, each follower behind the
