@@ -50,3 +50,26 @@ async fn served_document_is_the_committed_one_and_declares_bounds_and_statuses()
     assert_eq!(status, 200);
     assert!(js.contains("/openapi.json"));
 }
+
+#[test]
+fn the_documents_examples_are_valid_requests() {
+    let doc: serde_json::Value = serde_json::from_str(COMMITTED).expect("committed JSON");
+    let mut seen = 0;
+    for path in ["/predict", "/predict/batch", "/spacing"] {
+        let examples = &doc["paths"][path]["post"]["requestBody"]["content"]["application/json"]["examples"];
+        for (name, e) in examples.as_object().unwrap_or_else(|| panic!("{path} has examples")) {
+            let v = &e["value"];
+            let requests: Vec<serde_json::Value> = match path {
+                "/predict" => vec![v.clone()],
+                "/predict/batch" => v.as_array().cloned().unwrap_or_default(),
+                _ => vec![v["follower"].clone()],
+            };
+            for r in requests {
+                let req: ptc_brake::api::PredictRequest = serde_json::from_value(r).expect(name);
+                req.into_scenario().unwrap_or_else(|e| panic!("{path} example {name}: {e}"));
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen >= 4, "{seen}");
+}

@@ -15,7 +15,7 @@ use utoipa::{Modify, OpenApi};
         description = "Freight-train stopping-distance prediction. Errors are RFC 9457 application/problem+json.",
         license(name = "MIT")
     ),
-    modifiers(&ServiceBounds, &BearerScheme),
+    modifiers(&ServiceBounds, &BearerScheme, &RequestExamples),
     paths(
         super::predict::post_predict,
         super::predict::get_predict,
@@ -74,6 +74,46 @@ impl Modify for ServiceBounds {
             });
         if let Some(RefOr::T(Schema::Array(a))) = batch {
             a.min_items = Some(1);
+        }
+    }
+}
+
+/// Example bodies for the POST operations, from `examples/requests/` (the files the README and
+/// docs/service.md post, so the document's examples are ones the tests run).
+pub struct RequestExamples;
+
+const NOTCH_THREE_CARS: &str = include_str!("../../../examples/requests/notch2-three-cars.json");
+const MRAC_FOUR_CARS: &str = include_str!("../../../examples/requests/mrac-ac-four-cars.json");
+
+impl Modify for RequestExamples {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::example::ExampleBuilder;
+        let parse = |text: &str| serde_json::from_str::<serde_json::Value>(text).unwrap_or_default();
+        let (notch, mrac) = (parse(NOTCH_THREE_CARS), parse(MRAC_FOUR_CARS));
+        let spacing = serde_json::json!({"follower": mrac, "gap_m": 2500, "safety_margin_m": 100});
+        let examples: [(&str, Vec<(&str, &str, serde_json::Value)>); 3] = [
+            (
+                "/predict",
+                vec![
+                    ("notch2_three_cars", "Section 4.5.1: notch 2, 54 km/h, μ 0.4 (about 257 m)", notch.clone()),
+                    ("mrac_ac_four_cars", "Chapter 5: MRAC, AC motors, four cars", mrac.clone()),
+                ],
+            ),
+            ("/predict/batch", vec![("two_questions", "Two requests in one list", serde_json::json!([notch, mrac]))]),
+            ("/spacing", vec![("standing_obstacle", "A follower 2.5 km behind a standing obstacle", spacing)]),
+        ];
+        for (path, list) in examples {
+            let op = openapi.paths.paths.get_mut(path).and_then(|p| p.post.as_mut());
+            let body = match op.and_then(|op| op.request_body.as_mut()) {
+                Some(RefOr::T(b)) => b,
+                _ => continue,
+            };
+            if let Some(RefOr::T(c)) = body.content.get_mut("application/json") {
+                for (name, summary, value) in list {
+                    let e = ExampleBuilder::new().summary(summary).value(Some(value)).build();
+                    c.examples.insert(name.to_string(), RefOr::T(e));
+                }
+            }
         }
     }
 }
