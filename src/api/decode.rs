@@ -27,7 +27,8 @@ pub fn json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
         // A syntax error inside text that is valid JSON is serde_json's word for an object
         // of "exactly one of" forms given none or several keys.
         let valid = serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok();
-        if valid && e.inner().classify() == serde_json::error::Category::Syntax && !d.field.is_empty() {
+        let syntax = e.inner().classify() == serde_json::error::Category::Syntax;
+        if valid && syntax && !d.field.is_empty() && !d.message.starts_with("has too many values") {
             d.message = located(e.inner(), "must name exactly one of its forms (one key; see the schema's oneOf)");
         }
         d
