@@ -3,6 +3,12 @@
 //! spellings of one question share an entry. Concurrent identical requests share one
 //! simulation (`try_get_with`); failures are never cached. Optional conservative quantization
 //! rewrites the request before validation: speed up, μ down.
+//!
+//! With `cache.redis_url` set, a Redis shared by the replicas ([`shared`]) stands behind the
+//! local cache: local, then Redis, then a simulation written through to both, with single
+//! flight across replicas.
+
+pub mod shared;
 
 use super::configuration::{CacheSettings, QuantizeSettings};
 use super::error::ServiceError;
@@ -11,10 +17,16 @@ use crate::api::request::{AdhesionSpec, MAX_SPEED_KMH};
 use crate::api::PredictRequest;
 use crate::engine::vehicle::VehicleParams;
 use crate::engine::{Prediction, Scenario, MODEL_VERSION};
+use axum::extract::Request;
+use axum::http::HeaderValue;
+use axum::middleware::Next;
+use axum::response::Response;
 use moka::notification::RemovalCause;
 use serde::{Deserialize, Serialize};
+use shared::{Claim, SharedCache, SharedCacheError};
+use std::cell::Cell;
 use std::future::Future;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use utoipa::ToSchema;
@@ -36,6 +48,64 @@ impl CacheStatus {
             CacheStatus::Miss => "miss",
         }
     }
+}
+
+/// Where an answer came from, in more detail than [`CacheStatus`]: the `x-cache` header.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CacheSource {
+    /// This replica's cache, or a simulation of the same key in flight here.
+    LocalHit,
+    /// Redis: another replica's simulation (possibly waited for).
+    SharedHit,
+    /// This request ran the simulation.
+    Miss,
+}
+
+impl CacheSource {
+    /// The Prediction's `cache` field.
+    pub fn status(self) -> CacheStatus {
+        match self {
+            CacheSource::LocalHit | CacheSource::SharedHit => CacheStatus::Hit,
+            CacheSource::Miss => CacheStatus::Miss,
+        }
+    }
+
+    /// `local-hit`, `shared-hit` or `miss`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CacheSource::LocalHit => "local-hit",
+            CacheSource::SharedHit => "shared-hit",
+            CacheSource::Miss => "miss",
+        }
+    }
+}
+
+/// Response header naming the [`CacheSource`] of a single prediction.
+pub const CACHE_HEADER: &str = "x-cache";
+
+tokio::task_local! {
+    /// The source of the prediction the current request answered, for [`cache_header`].
+    static ANSWER_SOURCE: Cell<Option<CacheSource>>;
+}
+
+/// Notes where the current request's prediction came from (nothing outside [`cache_header`]).
+pub fn record_source(source: CacheSource) {
+    let _ = ANSWER_SOURCE.try_with(|s| s.set(Some(source)));
+}
+
+/// Middleware: sets [`CACHE_HEADER`] on a response that answered one prediction (a batch,
+/// whose items each have their own source, gets none), without the handlers knowing.
+pub async fn cache_header(req: Request, next: Next) -> Response {
+    let (mut res, source) = ANSWER_SOURCE
+        .scope(Cell::new(None), async {
+            let res = next.run(req).await;
+            (res, ANSWER_SOURCE.with(Cell::get))
+        })
+        .await;
+    if let Some(source) = source {
+        res.headers_mut().insert(CACHE_HEADER, HeaderValue::from_static(source.as_str()));
+    }
+    res
 }
 
 /// The canonical cache key of a validated scenario: model version, the consist as runs of
@@ -127,13 +197,43 @@ pub fn entry_weight_kib(key: &str, p: &Prediction) -> u32 {
 #[derive(Clone)]
 pub struct PredictionCache {
     inner: Option<moka::future::Cache<String, Arc<Prediction>>>,
+    shared: Option<Arc<SharedCache>>,
+}
+
+/// What a miss's lookup did (`get_or_compute`'s bookkeeping).
+const RAN_NOTHING: u8 = 0;
+const FOUND_SHARED: u8 = 1;
+const SIMULATED: u8 = 2;
+
+/// The state of the shared cache, as `/readyz` reports it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SharedCacheState {
+    /// No `cache.redis_url` (or the cache is disabled).
+    Off,
+    /// Redis answered the last call.
+    Up,
+    /// Redis failed the last call; requests skip it until it answers again.
+    Down,
+}
+
+impl SharedCacheState {
+    /// `off`, `up` or `down`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SharedCacheState::Off => "off",
+            SharedCacheState::Up => "up",
+            SharedCacheState::Down => "down",
+        }
+    }
 }
 
 impl PredictionCache {
-    /// Builds the cache from its settings.
-    pub fn new(s: &CacheSettings) -> Self {
+    /// Builds the cache from its settings; with `redis_url` set, the Redis client too (inside
+    /// a tokio runtime; it connects lazily).
+    pub fn new(s: &CacheSettings) -> Result<Self, SharedCacheError> {
         if !s.enabled {
-            return Self { inner: None };
+            return Ok(Self { inner: None, shared: None });
         }
         let cache = moka::future::Cache::builder()
             // Weighed in KiB, so a few traced predictions cannot take all memory.
@@ -149,12 +249,25 @@ impl PredictionCache {
                 metrics::counter!(names::CACHE_EVICTIONS, "cause" => cause).increment(1);
             })
             .build();
-        Self { inner: Some(cache) }
+        let shared = if s.redis_url.is_empty() { None } else { Some(SharedCache::new(s)?) };
+        Ok(Self { inner: Some(cache), shared })
     }
 
     /// Whether caching is on.
     pub fn enabled(&self) -> bool {
         self.inner.is_some()
+    }
+
+    /// The shared cache's state; with `probe`, after a PING (bounded by
+    /// `cache.redis_timeout_ms`), so a Redis that came back is noticed without traffic.
+    pub async fn shared_state(&self, probe: bool) -> SharedCacheState {
+        let Some(shared) = &self.shared else { return SharedCacheState::Off };
+        let up = if probe { shared.probe().await } else { shared.up() };
+        if up {
+            SharedCacheState::Up
+        } else {
+            SharedCacheState::Down
+        }
     }
 
     /// Entries now cached (after running moka's pending maintenance, so evictions are counted).
@@ -168,23 +281,43 @@ impl PredictionCache {
         }
     }
 
-    /// The cached prediction for `key`, if there is one (counted as a hit). A simulation of
-    /// that key still in flight is not waited for: `None`.
-    pub async fn get(&self, key: &str) -> Option<Arc<Prediction>> {
-        let found = self.inner.as_ref()?.get(key).await;
+    /// The cached prediction for `key`, if there is one here or in Redis (counted as a hit; a
+    /// shared one is then kept locally too). A simulation of that key still in flight, here or
+    /// on another replica, is not waited for: `None`.
+    pub async fn get(&self, key: &str) -> Option<(Arc<Prediction>, CacheSource)> {
+        let cache = self.inner.as_ref()?;
+        let found = match cache.get(key).await {
+            Some(p) => {
+                metrics::counter!(names::CACHE_LOCAL_HITS).increment(1);
+                Some((p, CacheSource::LocalHit))
+            }
+            None => match &self.shared {
+                Some(shared) => match shared.get(key).await {
+                    Some(p) => {
+                        let p = Arc::new(p);
+                        cache.insert(key.to_string(), p.clone()).await;
+                        Some((p, CacheSource::SharedHit))
+                    }
+                    None => None,
+                },
+                None => None,
+            },
+        };
         if found.is_some() {
             metrics::counter!(names::CACHE_HITS).increment(1);
         }
         found
     }
 
-    /// The cached prediction for `key`, or the result of `compute`, run once however many
-    /// callers ask for the same key at the same time. Errors are returned, not cached.
+    /// The cached prediction for `key` (here, or in Redis), or the result of `compute`, run
+    /// once however many callers ask for the same key at the same time, here or, through the
+    /// Redis lock, on other replicas. A result is written through to Redis. Errors are
+    /// returned, not cached.
     pub async fn get_or_compute<F, Fut>(
         &self,
         key: String,
         compute: F,
-    ) -> Result<(Arc<Prediction>, Option<CacheStatus>), ServiceError>
+    ) -> Result<(Arc<Prediction>, Option<CacheSource>), ServiceError>
     where
         F: FnOnce() -> Fut,
         Fut: Future<Output = Result<Prediction, ServiceError>>,
@@ -192,19 +325,48 @@ impl PredictionCache {
         let Some(cache) = &self.inner else {
             return compute().await.map(|p| (Arc::new(p), None));
         };
-        let ran = AtomicBool::new(false);
+        let outcome = AtomicU8::new(RAN_NOTHING);
+        let shared = self.shared.as_ref();
         let result = cache
-            .try_get_with(key, async {
-                ran.store(true, Ordering::SeqCst);
-                compute().await.map(Arc::new)
+            .try_get_with_by_ref(&key, async {
+                let lock = match shared {
+                    Some(s) => match s.claim(&key).await {
+                        Claim::Found(p) => {
+                            outcome.store(FOUND_SHARED, Ordering::SeqCst);
+                            return Ok(Arc::new(p));
+                        }
+                        Claim::Owner(lock) => Some(lock),
+                        Claim::Alone => None,
+                    },
+                    None => None,
+                };
+                outcome.store(SIMULATED, Ordering::SeqCst);
+                let result = compute().await;
+                if let (Ok(p), Some(s)) = (&result, shared) {
+                    s.store(&key, p).await;
+                }
+                // After the store, so a replica waiting for this key finds the result, not a
+                // free lock.
+                if let Some(lock) = lock {
+                    lock.release().await;
+                }
+                result.map(Arc::new)
             })
             .await;
-        let status = if ran.load(Ordering::SeqCst) { CacheStatus::Miss } else { CacheStatus::Hit };
-        match status {
-            CacheStatus::Hit => metrics::counter!(names::CACHE_HITS).increment(1),
-            CacheStatus::Miss => metrics::counter!(names::CACHE_MISSES).increment(1),
+        let source = match outcome.load(Ordering::SeqCst) {
+            RAN_NOTHING => CacheSource::LocalHit,
+            FOUND_SHARED => CacheSource::SharedHit,
+            _ => CacheSource::Miss,
+        };
+        match source {
+            CacheSource::LocalHit => metrics::counter!(names::CACHE_LOCAL_HITS).increment(1),
+            CacheSource::SharedHit => {}
+            CacheSource::Miss => metrics::counter!(names::CACHE_MISSES).increment(1),
         }
-        result.map(|p| (p, Some(status))).map_err(|e| (*e).clone())
+        if source != CacheSource::Miss {
+            metrics::counter!(names::CACHE_HITS).increment(1);
+        }
+        result.map(|p| (p, Some(source))).map_err(|e| (*e).clone())
     }
 }
 

@@ -102,8 +102,22 @@ pub struct CacheSettings {
     pub enabled: bool,
     /// Memory bound of the cached predictions (KiB, approximate).
     pub max_size_kib: u64,
-    /// Time to live (s).
+    /// Time to live (s), of the local entries and of the shared ones in Redis.
     pub ttl_s: u64,
+    /// Redis URL of the cache shared by replicas (`redis://host:port/db`); empty: no Redis.
+    pub redis_url: String,
+    /// Bound on each Redis call (ms); a call that takes longer counts as Redis unavailable.
+    pub redis_timeout_ms: u64,
+    /// While Redis is unavailable, how often one request tries it again (ms).
+    pub redis_retry_ms: u64,
+    /// Lifetime of the lock a replica takes while it simulates a shared key (ms).
+    pub redis_lock_ms: u64,
+    /// Longest a request waits for another replica's simulation of the same key (ms).
+    pub redis_wait_ms: u64,
+    /// Interval between two looks for another replica's result while waiting (ms).
+    pub redis_poll_ms: u64,
+    /// Largest prediction stored in Redis (KiB of JSON); larger ones stay local.
+    pub redis_max_value_kib: u64,
     /// Conservative quantization.
     pub quantize: QuantizeSettings,
 }
@@ -208,6 +222,21 @@ impl Settings {
         }
         if self.pool.simulation_budget_ms == 0 {
             return invalid("pool.simulation_budget_ms", "must be at least 1");
+        }
+        let c = &self.cache;
+        if !(c.redis_url.is_empty() || c.redis_url.starts_with("redis://")) {
+            return invalid("cache.redis_url", "must be empty or a redis:// URL (TLS is not built in)");
+        }
+        for (key, v) in [
+            ("cache.redis_timeout_ms", c.redis_timeout_ms),
+            ("cache.redis_retry_ms", c.redis_retry_ms),
+            ("cache.redis_lock_ms", c.redis_lock_ms),
+            ("cache.redis_poll_ms", c.redis_poll_ms),
+            ("cache.redis_max_value_kib", c.redis_max_value_kib),
+        ] {
+            if v == 0 {
+                return invalid(key, "must be at least 1");
+            }
         }
         let q = &self.cache.quantize;
         if !(q.speed_step_kmh.is_finite() && q.speed_step_kmh > 0.0) {

@@ -2,7 +2,8 @@
 //! address actually bound), serves, and shuts down gracefully within the configured bound.
 
 use super::auth::require_bearer;
-use super::cache::PredictionCache;
+use super::cache::shared::SharedCacheError;
+use super::cache::{cache_header, PredictionCache};
 use super::configuration::Settings;
 use super::error::{render_problems, ServiceError};
 use super::pool::{Pool, PoolBuildError};
@@ -42,6 +43,9 @@ pub enum StartupError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// The shared cache's Redis client could not be set up.
+    #[error(transparent)]
+    SharedCache(#[from] SharedCacheError),
     /// The OpenAPI document could not be serialized.
     #[error("OpenAPI document: {0}")]
     OpenApi(#[from] serde_json::Error),
@@ -55,7 +59,7 @@ pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
         settings.simulation_budget(),
         settings.pool.retry_after_s,
     )?;
-    let cache = PredictionCache::new(&settings.cache);
+    let cache = PredictionCache::new(&settings.cache)?;
     let openapi_json = serde_json::to_value(routes::openapi::ApiDoc::openapi())?;
     Ok(Arc::new(AppState {
         limits: settings.request_limits(),
@@ -114,6 +118,7 @@ pub fn router(state: SharedState) -> Router {
         .route("/predict", post(routes::predict::post_predict).get(routes::predict::get_predict))
         .route("/predict/batch", post(routes::batch::post_batch))
         .route("/spacing", post(routes::spacing::post_spacing))
+        .route_layer(from_fn(cache_header))
         .route_layer(from_fn_with_state(state.clone(), require_bearer));
     let routes = Router::new()
         .merge(protected)
@@ -159,6 +164,8 @@ impl Application {
         let bind = settings.server.bind.clone();
         let state = build_state(settings)?;
         let _ = metrics_handle();
+        // Logs once if a configured Redis does not answer; the service starts all the same.
+        state.cache.shared_state(true).await;
         let listener = TcpListener::bind(&bind)
             .await
             .map_err(|source| StartupError::Io { context: format!("binding {bind}"), source })?;

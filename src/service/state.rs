@@ -1,7 +1,7 @@
 //! Shared application state and the one path every prediction takes: quantize (optional),
 //! validate with the configured limits, look up or run through the cache, simulate on the pool.
 
-use super::cache::{canonical_key, quantize, CacheStatus, PredictionCache, SimulatedInputs};
+use super::cache::{canonical_key, quantize, record_source, CacheSource, PredictionCache, SimulatedInputs};
 use super::configuration::Settings;
 use super::error::ServiceError;
 use super::pool::Pool;
@@ -77,18 +77,18 @@ impl AppState {
         Ok(Prepared { scenario, key, simulated_inputs })
     }
 
-    /// The answer to a prepared request if the cache already holds it (a hit, counted), without
-    /// taking a pool place or waiting for a simulation in flight.
+    /// The answer to a prepared request if the cache (local or shared) already holds it (a
+    /// hit, counted), without taking a pool place or waiting for a simulation in flight.
     pub async fn cached(&self, prepared: &Prepared) -> Option<PredictionResponse> {
-        let prediction = self.cache.get(&prepared.key).await?;
-        Some(respond(&prediction, Some(CacheStatus::Hit), prepared.simulated_inputs.clone()))
+        let (prediction, source) = self.cache.get(&prepared.key).await?;
+        Some(respond(&prediction, Some(source), prepared.simulated_inputs.clone()))
     }
 
     /// Answers a prepared request from the cache, from an identical simulation in flight, or by
     /// simulating it with a place taken as `placement` says.
     pub async fn run(&self, prepared: Prepared, placement: Placement) -> Result<PredictionResponse, ServiceError> {
         let Prepared { scenario, key, simulated_inputs } = prepared;
-        let (prediction, status) = self
+        let (prediction, source) = self
             .cache
             .get_or_compute(key, || async move {
                 match placement {
@@ -108,7 +108,7 @@ impl AppState {
                 }
             })
             .await?;
-        Ok(respond(&prediction, status, simulated_inputs))
+        Ok(respond(&prediction, source, simulated_inputs))
     }
 }
 
@@ -128,10 +128,13 @@ impl Prepared {
 
 fn respond(
     prediction: &Prediction,
-    status: Option<CacheStatus>,
+    source: Option<CacheSource>,
     simulated_inputs: Option<SimulatedInputs>,
 ) -> PredictionResponse {
+    if let Some(source) = source {
+        record_source(source);
+    }
     let mut prediction = prediction.clone();
-    prediction.cache = status.map(|s| s.as_str().to_string());
+    prediction.cache = source.map(|s| s.status().as_str().to_string());
     PredictionResponse { prediction, simulated_inputs }
 }

@@ -19,6 +19,21 @@ pub mod names {
     pub const HTTP_LATENCY_SECONDS: &str = "ptc_brake_http_request_duration_seconds";
     /// Counter: cache hits.
     pub const CACHE_HITS: &str = "ptc_brake_cache_hits_total";
+    /// Counter: cache hits answered by this replica's own cache (or a simulation in flight
+    /// here); the rest of `CACHE_HITS` came from Redis (`CACHE_SHARED_HITS`).
+    pub const CACHE_LOCAL_HITS: &str = "ptc_brake_cache_local_hits_total";
+    /// Counter: lookups in the shared (Redis) cache that found an entry.
+    pub const CACHE_SHARED_HITS: &str = "ptc_brake_cache_shared_hits_total";
+    /// Counter: lookups in the shared (Redis) cache that found none.
+    pub const CACHE_SHARED_MISSES: &str = "ptc_brake_cache_shared_misses_total";
+    /// Counter: failed Redis calls by operation (get, lock, set, release, ping).
+    pub const CACHE_SHARED_ERRORS: &str = "ptc_brake_cache_shared_errors_total";
+    /// Counter: waits for another replica's simulation that ran out (this replica simulated).
+    pub const CACHE_SHARED_WAIT_TIMEOUTS: &str = "ptc_brake_cache_shared_wait_timeouts_total";
+    /// Counter: predictions kept out of Redis for their size.
+    pub const CACHE_SHARED_TOO_LARGE: &str = "ptc_brake_cache_shared_too_large_total";
+    /// Gauge: 1 while Redis answers, 0 while it does not (absent without `cache.redis_url`).
+    pub const REDIS_UP: &str = "ptc_brake_redis_up";
     /// Counter: cache misses.
     pub const CACHE_MISSES: &str = "ptc_brake_cache_misses_total";
     /// Counter: cache evictions by cause (size, expired).
@@ -103,6 +118,16 @@ fn describe() {
     describe_counter!(names::HTTP_REQUESTS, "HTTP requests by route, method and status");
     describe_histogram!(names::HTTP_LATENCY_SECONDS, Unit::Seconds, "HTTP request latency");
     describe_counter!(names::CACHE_HITS, "Prediction cache hits (including joined in-flight runs)");
+    describe_counter!(names::CACHE_LOCAL_HITS, "Cache hits answered by this replica's own cache");
+    describe_counter!(names::CACHE_SHARED_HITS, "Lookups in the shared Redis cache that found an entry");
+    describe_counter!(names::CACHE_SHARED_MISSES, "Lookups in the shared Redis cache that found none");
+    describe_counter!(names::CACHE_SHARED_ERRORS, "Failed Redis calls by operation");
+    describe_counter!(
+        names::CACHE_SHARED_WAIT_TIMEOUTS,
+        "Waits for another replica's simulation that ran out (this replica simulated)"
+    );
+    describe_counter!(names::CACHE_SHARED_TOO_LARGE, "Predictions kept out of Redis for their size");
+    describe_gauge!(names::REDIS_UP, "1 while the shared Redis cache answers, 0 while it does not");
     describe_counter!(names::CACHE_MISSES, "Prediction cache misses (a simulation was run)");
     describe_counter!(names::CACHE_EVICTIONS, "Prediction cache evictions by cause");
     describe_gauge!(names::CACHE_ENTRIES, "Cached predictions");

@@ -11,5 +11,6 @@ mod lifecycle;
 mod openapi;
 mod operations;
 mod predict;
+mod shared_cache;
 mod shedding;
 mod spacing;

@@ -1,5 +1,7 @@
-//! `GET /healthz` (liveness) and `GET /readyz` (readiness: not draining, pool not full).
+//! `GET /healthz` (liveness) and `GET /readyz` (readiness: not draining, pool not full; the
+//! shared cache's state as a detail).
 
+use crate::service::cache::SharedCacheState;
 use crate::service::error::{Problem, ServiceError};
 use crate::service::state::SharedState;
 use axum::extract::State;
@@ -27,6 +29,11 @@ pub struct Readiness {
     pub queue_depth: usize,
     /// Worker threads plus queue places.
     pub capacity: usize,
+    /// The Redis cache shared by replicas (`cache.redis_url`): `off` (not configured), `up`
+    /// (answered a PING just now) or `down` (did not, within `cache.redis_timeout_ms`). A
+    /// replica whose Redis is down still serves, from its own cache and simulations, so it
+    /// stays ready.
+    pub shared_cache: SharedCacheState,
 }
 
 /// Liveness: the process answers.
@@ -57,5 +64,6 @@ pub async fn readyz(State(state): State<SharedState>) -> Result<axum::Json<Readi
         busy_slots: state.pool.busy(),
         queue_depth: state.pool.queue_depth(),
         capacity: state.pool.capacity(),
+        shared_cache: state.cache.shared_state(true).await,
     }))
 }
