@@ -12,9 +12,16 @@
 //! connection then sends on a fixed schedule (connections / RATE apart) and a latency counts
 //! from the scheduled send, so a stall is not hidden by the requests it delayed. Prints one
 //! JSON object.
+//!
+//! A `{seq}` in PATH is replaced by a number unique to each request (counting from the
+//! environment's `LOADGEN_SEQ_START`, default 0), so every request can ask a new question:
+//! `'/predict?speed_kmh=54.{seq}1&mu=0.3'` is a cache miss each time (the trailing digit keeps
+//! two numbers from spelling one speed).
 #![forbid(unsafe_code)]
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
@@ -61,7 +68,24 @@ async fn read_response(stream: &mut TcpStream, buf: &mut Vec<u8>) -> Result<u16,
     }
 }
 
-async fn connection(addr: String, request: Vec<u8>, until: Instant, interval: Option<Duration>) -> Outcome {
+/// The request for one GET, `{seq}` in the path replaced by the next number.
+struct Requests {
+    addr: String,
+    path: String,
+    seq: Option<Arc<AtomicU64>>,
+}
+
+impl Requests {
+    fn next(&self) -> Vec<u8> {
+        let path = match &self.seq {
+            Some(seq) => self.path.replace("{seq}", &seq.fetch_add(1, Ordering::Relaxed).to_string()),
+            None => self.path.clone(),
+        };
+        format!("GET {path} HTTP/1.1\r\nHost: {}\r\n\r\n", self.addr).into_bytes()
+    }
+}
+
+async fn connection(addr: String, requests: Arc<Requests>, until: Instant, interval: Option<Duration>) -> Outcome {
     let mut out = Outcome { latencies_us: Vec::new(), statuses: BTreeMap::new(), errors: 0 };
     let Ok(mut stream) = TcpStream::connect(&addr).await else {
         out.errors += 1;
@@ -80,7 +104,7 @@ async fn connection(addr: String, request: Vec<u8>, until: Instant, interval: Op
             }
             None => Instant::now(),
         };
-        if stream.write_all(&request).await.is_err() {
+        if stream.write_all(&requests.next()).await.is_err() {
             out.errors += 1;
             break;
         }
@@ -107,13 +131,15 @@ fn main() -> Result<(), Error> {
     let secs: f64 = secs.parse()?;
     let rate: Option<f64> = rest.first().map(|r| r.parse()).transpose()?;
     let interval = rate.map(|r| Duration::from_secs_f64(conns as f64 / r));
-    let request = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").into_bytes();
+    let seq_start: u64 = std::env::var("LOADGEN_SEQ_START").ok().map(|s| s.parse()).transpose()?.unwrap_or(0);
+    let seq = path.contains("{seq}").then(|| Arc::new(AtomicU64::new(seq_start)));
+    let requests = Arc::new(Requests { addr: addr.clone(), path: path.clone(), seq });
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let (outcomes, elapsed) = runtime.block_on(async {
         let t0 = Instant::now();
         let until = t0 + Duration::from_secs_f64(secs);
         let tasks: Vec<_> =
-            (0..conns).map(|_| tokio::spawn(connection(addr.clone(), request.clone(), until, interval))).collect();
+            (0..conns).map(|_| tokio::spawn(connection(addr.clone(), requests.clone(), until, interval))).collect();
         let mut outcomes = Vec::new();
         for t in tasks {
             outcomes.push(t.await?);

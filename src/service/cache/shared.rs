@@ -344,3 +344,63 @@ impl Drop for LockGuard {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+    use tracing_subscriber::layer::{Context, SubscriberExt};
+    use tracing_subscriber::Layer;
+
+    /// Counts WARN events.
+    #[derive(Clone, Default)]
+    struct Warnings(Arc<Mutex<usize>>);
+
+    impl<S: tracing::Subscriber> Layer<S> for Warnings {
+        fn on_event(&self, event: &tracing::Event<'_>, _: Context<'_, S>) {
+            if *event.metadata().level() == tracing::Level::WARN {
+                if let Ok(mut n) = self.0.lock() {
+                    *n += 1;
+                }
+            }
+        }
+    }
+
+    fn health(retry_ms: u64) -> Health {
+        Health { up: AtomicBool::new(true), epoch: Instant::now(), last_failure_ms: AtomicU64::new(0), retry_ms }
+    }
+
+    #[test]
+    fn one_warning_when_redis_goes_and_one_when_it_comes_back() {
+        let warnings = Warnings::default();
+        let _guard = tracing::subscriber::set_default(tracing_subscriber::registry().with(warnings.clone()));
+        let h = health(60_000);
+        let count = || warnings.0.lock().map(|n| *n).unwrap_or(0);
+        for _ in 0..5 {
+            h.failed("get", "refused");
+        }
+        assert_eq!(count(), 1, "five failures in a row: one WARN");
+        for _ in 0..5 {
+            h.succeeded();
+        }
+        assert_eq!(count(), 2, "back: one more");
+        h.failed("get", "refused");
+        h.failed("set", "refused");
+        assert_eq!(count(), 3);
+    }
+
+    #[test]
+    fn while_down_one_caller_per_interval_tries_again() {
+        let h = health(60_000);
+        assert!(h.should_try(), "up: always");
+        h.failed("get", "refused");
+        assert!(!h.should_try() && !h.should_try(), "down, within the interval: skipped");
+        let h = health(1);
+        h.failed("get", "refused");
+        std::thread::sleep(Duration::from_millis(5));
+        assert!(h.should_try(), "the interval has passed");
+        assert!(!h.should_try(), "only one caller per interval");
+        h.succeeded();
+        assert!(h.should_try());
+    }
+}
