@@ -2,7 +2,7 @@
 # Two replicas sharing a Redis behind haproxy, against one replica alone, in the same run, on
 # loopback (see loadtest/README.md, docs/deploy.md). examples/loadgen.rs measures cached and
 # uncached GET /predict on each; a short Python pass times Redis round trips and a 64-item job
-# split into 4 concurrent batches. JSON in loadtest/out/replicas/.
+# posted as batches of 8 by 4 workers. JSON in loadtest/out/replicas/.
 # Usage: loadtest/replicas.sh [BASE_PORT]   (uses BASE_PORT .. BASE_PORT+4)
 # env: DURATION (s per loadgen run, default 10), CONNECTIONS (default 16).
 # Needs redis-server and haproxy (Debian packages redis-server and haproxy; installed here with
@@ -101,7 +101,7 @@ run single_uncached "$single" "$miss_path" 0
 run replicas_uncached "$lb" "$miss_path" 10000000
 
 python3 - "$out" "$single" "$r1" "$r2" "$lb" "$redis" <<'PY'
-import json, os, socket, statistics, sys, threading, time, urllib.request
+import json, os, socket, statistics, sys, threading, time, urllib.error, urllib.request
 out, single, r1, r2, lb, redis = sys.argv[1], *map(int, sys.argv[2:])
 
 def metrics(port):
@@ -145,22 +145,51 @@ while not names:
 value, get = timed(2000, b"GET", names[0])
 get["value_bytes"], get["key_bytes"] = len(value), len(names[0])
 
-# A 64-item job of distinct requests, as one client would spread it: 4 batches of 16 at once.
+# A 64-item job of distinct requests, as a client would spread it: 4 workers, each posting
+# batches of 8; an item refused with 503 (pool full) goes back in the queue after Retry-After.
 def job(port, offset):
-    items = [{"consist": [{"preset": "locomotive_sd90mac"}, {"preset": "wagon_loaded", "count": 3}],
-              "initial_speed_kmh": 60 + offset + i * 0.01 + 0.001, "adhesion": {"constant": 0.2},
-              "braking": {"motor": "ac", "control": {"notch": 3}}} for i in range(64)]
-    results = [None] * 4
-    def send(k):
-        req = urllib.request.Request(f"http://127.0.0.1:{port}/predict/batch", json.dumps(items[16 * k:16 * (k + 1)]).encode(),
-                                     {"Content-Type": "application/json"})
-        results[k] = json.load(urllib.request.urlopen(req, timeout=120))
+    import queue
+    todo = queue.Queue()
+    for i in range(64):
+        todo.put({"consist": [{"preset": "locomotive_sd90mac"}, {"preset": "wagon_loaded", "count": 3}],
+                  "initial_speed_kmh": 60 + offset + i * 0.01 + 0.001, "adhesion": {"constant": 0.2},
+                  "braking": {"motor": "ac", "control": {"notch": 3}}})
+    done, refused, lock = [0], [0], threading.Lock()
+    def worker():
+        while True:
+            with lock:
+                if done[0] >= 64:
+                    return
+            chunk = []
+            while len(chunk) < 8:
+                try:
+                    chunk.append(todo.get_nowait())
+                except queue.Empty:
+                    break
+            if not chunk:
+                time.sleep(0.01)
+                continue
+            req = urllib.request.Request(f"http://127.0.0.1:{port}/predict/batch", json.dumps(chunk).encode(),
+                                         {"Content-Type": "application/json"})
+            try:
+                items = json.load(urllib.request.urlopen(req, timeout=120))
+            except urllib.error.HTTPError as e:
+                if e.code != 503:
+                    raise
+                items = [{"status": 503} for _ in chunk]
+            again = [c for c, it in zip(chunk, items) if it["status"] == 503]
+            for c in again:
+                todo.put(c)
+            with lock:
+                done[0] += len(chunk) - len(again)
+                refused[0] += len(again)
+            if again:
+                time.sleep(1.0)
     t0 = time.perf_counter()
-    ts = [threading.Thread(target=send, args=(k,)) for k in range(4)]
+    ts = [threading.Thread(target=worker) for _ in range(4)]
     [t.start() for t in ts]; [t.join() for t in ts]
-    wall = time.perf_counter() - t0
-    ok = sum(1 for r in results for it in r if it["status"] == 200)
-    return {"items": 64, "batches": 4, "ok": ok, "wall_ms": 1e3 * wall}
+    return {"items": 64, "workers": 4, "batch_items": 8, "refused_and_resent": refused[0],
+            "wall_ms": 1e3 * (time.perf_counter() - t0)}
 
 before = {p: metrics(p) for p in (r1, r2)}
 jobs = {"single": job(single, 0), "replicas": job(lb, 50)}
@@ -188,7 +217,7 @@ print(f'single replica: mean simulation {summary["single_mean_simulation_ms"]:.2
 print(f'redis from this host: PING median {ping["median_ms"]:.3f} ms p99 {ping["p99_ms"]:.3f} ms; '
       f'GET of a {get["value_bytes"]}-byte prediction (key {get["key_bytes"]} bytes) median {get["median_ms"]:.3f} ms p99 {get["p99_ms"]:.3f} ms')
 for k, v in jobs.items():
-    print(f'64 distinct items as 4 concurrent batches of 16, {k}: {v["wall_ms"]:.0f} ms, {v["ok"]} ok')
+    print(f'64 distinct items, 4 workers posting batches of 8, {k}: {v["wall_ms"]:.0f} ms, {v["refused_and_resent"]} refused and resent')
 for p, v in per_replica.items():
     print(f'replica :{p}: {json.dumps(v)}')
 PY
