@@ -333,7 +333,7 @@ impl PredictionCache {
                     Some(s) => match s.claim(&key).await {
                         Claim::Found(p) => {
                             outcome.store(FOUND_SHARED, Ordering::SeqCst);
-                            return Ok(Arc::new(p));
+                            return Ok(Arc::new(*p));
                         }
                         Claim::Owner(lock) => Some(lock),
                         Claim::Alone => None,
@@ -341,7 +341,15 @@ impl PredictionCache {
                     None => None,
                 };
                 outcome.store(SIMULATED, Ordering::SeqCst);
-                let result = compute().await;
+                let result = match &lock {
+                    Some(lock) => {
+                        tokio::select! {
+                            r = compute() => r,
+                            never = lock.keep_alive() => match never {},
+                        }
+                    }
+                    None => compute().await,
+                };
                 if let (Ok(p), Some(s)) = (&result, shared) {
                     s.store(&key, p).await;
                 }

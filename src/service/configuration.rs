@@ -110,7 +110,8 @@ pub struct CacheSettings {
     pub redis_timeout_ms: u64,
     /// While Redis is unavailable, how often one request tries it again (ms).
     pub redis_retry_ms: u64,
-    /// Lifetime of the lock a replica takes while it simulates a shared key (ms).
+    /// Lifetime of the lock a replica takes while it simulates a shared key (ms); renewed every
+    /// third of it while the simulation runs.
     pub redis_lock_ms: u64,
     /// Longest a request waits for another replica's simulation of the same key (ms).
     pub redis_wait_ms: u64,

@@ -26,7 +26,7 @@ pub mod names {
     pub const CACHE_SHARED_HITS: &str = "ptc_brake_cache_shared_hits_total";
     /// Counter: lookups in the shared (Redis) cache that found none.
     pub const CACHE_SHARED_MISSES: &str = "ptc_brake_cache_shared_misses_total";
-    /// Counter: failed Redis calls by operation (get, lock, set, release, ping).
+    /// Counter: failed Redis calls by operation (get, lock, extend, set, release, ping).
     pub const CACHE_SHARED_ERRORS: &str = "ptc_brake_cache_shared_errors_total";
     /// Counter: waits for another replica's simulation that ran out (this replica simulated).
     pub const CACHE_SHARED_WAIT_TIMEOUTS: &str = "ptc_brake_cache_shared_wait_timeouts_total";

@@ -96,6 +96,20 @@ impl Drop for RedisServer {
     }
 }
 
+/// Sends one command to Redis (RESP over a plain socket) and returns its first reply line.
+fn redis_command(port: u16, args: &[&str]) -> String {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).expect("connect to redis");
+    let mut cmd = format!("*{}\r\n", args.len());
+    for a in args {
+        cmd.push_str(&format!("${}\r\n{a}\r\n", a.len()));
+    }
+    s.write_all(cmd.as_bytes()).expect("write");
+    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
+    let mut buf = [0u8; 256];
+    let n = s.read(&mut buf).expect("read");
+    String::from_utf8_lossy(&buf[..n]).lines().next().unwrap_or_default().to_string()
+}
+
 async fn replica(redis: &RedisServer) -> TestApp {
     let url = redis.url();
     spawn_app_with(move |s| {
@@ -222,4 +236,24 @@ async fn redis_slow_or_gone_costs_no_request_and_sharing_resumes() {
     }
     assert_eq!(answers_fast(&a, 70.0).await, "miss");
     assert_eq!(answers_fast(&b, 70.0).await, "shared-hit", "sharing resumed");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lock_left_by_a_dead_replica_lapses_and_another_simulates() {
+    let redis = RedisServer::start();
+    let app = replica(&redis).await;
+    let request: ptc_brake::api::PredictRequest = serde_json::from_value(notch_request()).expect("request");
+    let prepared = app.state.prepare(request).expect("valid");
+    // A replica took the lock for 600 ms and died: nobody renews or releases it.
+    let lock = format!("ptc-brake:lock:{}", prepared.key());
+    assert_eq!(redis_command(redis.port, &["SET", &lock, "dead-replica", "NX", "PX", "600"]), "+OK");
+    let t0 = Instant::now();
+    let (p, source) = predict(&app, &notch_request()).await;
+    let waited = t0.elapsed();
+    assert_eq!((p["cache"].as_str(), source.as_str()), (Some("miss"), "miss"));
+    assert!(waited >= Duration::from_millis(400), "it waited for the lock: {waited:?}");
+    assert!(waited < Duration::from_secs(3), "not for redis_wait_ms (21 s): {waited:?}");
+    // Its own lock is gone, its result stored.
+    assert_eq!(redis_command(redis.port, &["EXISTS", &lock]), ":0");
+    assert_eq!(redis_command(redis.port, &["EXISTS", &format!("ptc-brake:prediction:{}", prepared.key())]), ":1");
 }

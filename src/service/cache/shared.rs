@@ -28,6 +28,10 @@ const LOCK_PREFIX: &str = "ptc-brake:lock:";
 const RELEASE_SCRIPT: &str =
     "if redis.call('get', KEYS[1]) == ARGV[1] then return redis.call('del', KEYS[1]) else return 0 end";
 
+/// Extends the lock's life only if it is still the one this replica took.
+const EXTEND_SCRIPT: &str =
+    "if redis.call('get', KEYS[1]) == ARGV[1] then return redis.call('pexpire', KEYS[1], ARGV[2]) else return 0 end";
+
 /// Why the shared cache could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum SharedCacheError {
@@ -45,7 +49,7 @@ pub enum SharedCacheError {
 /// What Redis said about a key this replica is about to simulate.
 pub enum Claim {
     /// Another replica's result.
-    Found(Prediction),
+    Found(Box<Prediction>),
     /// This replica holds the key's lock: simulate, [`SharedCache::store`], then release it.
     Owner(LockGuard),
     /// Redis is unavailable, or another replica's simulation did not finish within
@@ -242,7 +246,7 @@ impl SharedCache {
         match self.fetch(key).await {
             Ok(Some(p)) => {
                 count(true);
-                return Claim::Found(p);
+                return Claim::Found(Box::new(p));
             }
             Ok(None) => count(false),
             Err(Unavailable) => return Claim::Alone,
@@ -264,7 +268,7 @@ impl SharedCache {
                     Ok(Some(p)) => {
                         guard.release().await;
                         count(true);
-                        Claim::Found(p)
+                        Claim::Found(Box::new(p))
                     }
                     Ok(None) => Claim::Owner(guard),
                     Err(Unavailable) => Claim::Alone,
@@ -280,7 +284,7 @@ impl SharedCache {
             match self.fetch(key).await {
                 Ok(Some(p)) => {
                     count(true);
-                    return Claim::Found(p);
+                    return Claim::Found(Box::new(p));
                 }
                 Ok(None) => {}
                 Err(Unavailable) => return Claim::Alone,
@@ -321,6 +325,22 @@ pub struct LockGuard {
 }
 
 impl LockGuard {
+    /// Renews the lock every third of `cache.redis_lock_ms` for as long as it is polled (while
+    /// this replica simulates), so the lock can be short-lived: if this replica dies or loses
+    /// Redis, the lock lapses within `redis_lock_ms` and a waiting replica takes over.
+    pub async fn keep_alive(&self) -> std::convert::Infallible {
+        let Some(shared) = &self.shared else { return std::future::pending().await };
+        let period = Duration::from_millis((shared.lock_ms / 3).max(1));
+        loop {
+            tokio::time::sleep(period).await;
+            if shared.health.should_try() {
+                let mut eval = redis::cmd("EVAL");
+                eval.arg(EXTEND_SCRIPT).arg(1).arg(&self.lock_key).arg(&self.token).arg(shared.lock_ms);
+                let _: Result<i64, Unavailable> = shared.call("extend", eval).await;
+            }
+        }
+    }
+
     /// Deletes the lock if it is still ours.
     pub async fn release(mut self) {
         if let Some(shared) = self.shared.take() {
