@@ -93,8 +93,8 @@ pub fn record_source(source: CacheSource) {
     let _ = ANSWER_SOURCE.try_with(|s| s.set(Some(source)));
 }
 
-/// Middleware: sets [`CACHE_HEADER`] on a response that answered one prediction (a batch,
-/// whose items each have their own source, gets none), without the handlers knowing.
+/// Middleware for the routes that answer one prediction (`/predict`): sets [`CACHE_HEADER`]
+/// from what [`record_source`] noted while the handler ran, without the handlers knowing.
 pub async fn cache_header(req: Request, next: Next) -> Response {
     let (mut res, source) = ANSWER_SOURCE
         .scope(Cell::new(None), async {

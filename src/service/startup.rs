@@ -114,11 +114,12 @@ pub fn router(state: SharedState) -> Router {
     let timeout = state.settings.request_timeout();
     // Prediction and spacing: behind the optional bearer-token check (a no-op while
     // `auth.tokens` is empty). Everything else stays open.
+    // `x-cache` only where the answer is one prediction.
     let protected = Router::new()
         .route("/predict", post(routes::predict::post_predict).get(routes::predict::get_predict))
+        .route_layer(from_fn(cache_header))
         .route("/predict/batch", post(routes::batch::post_batch))
         .route("/spacing", post(routes::spacing::post_spacing))
-        .route_layer(from_fn(cache_header))
         .route_layer(from_fn_with_state(state.clone(), require_bearer));
     let routes = Router::new()
         .merge(protected)

@@ -154,6 +154,7 @@ async fn two_replicas_share_one_simulation_through_redis() {
     let batch = b.post("/predict/batch", &json!([other, notch_request()])).await;
     assert_eq!(batch.status, 200, "{}", batch.body);
     assert_eq!(batch.body[0]["prediction"]["cache"], "hit");
+    assert!(batch.headers.get("x-cache").is_none(), "a batch has no single source");
     assert_eq!(b.simulations(), 0);
     // Without Redis (the default) there is no sharing and /readyz says so.
     let alone = spawn_app_with(|_| {}).await;
