@@ -193,10 +193,37 @@ pub fn entry_weight_kib(key: &str, p: &Prediction) -> u32 {
     u32::try_from((approx_bytes(p) + key.len() as u64).div_ceil(1024)).unwrap_or(u32::MAX)
 }
 
+/// A locally cached prediction; one fetched from Redis carries the time it had left there.
+#[derive(Clone)]
+struct Entry {
+    prediction: Arc<Prediction>,
+    ttl_left: Option<Duration>,
+}
+
+impl Entry {
+    fn local(prediction: Prediction) -> Self {
+        Self { prediction: Arc::new(prediction), ttl_left: None }
+    }
+
+    fn shared(s: shared::Shared) -> Self {
+        Self { prediction: Arc::new(s.prediction), ttl_left: Some(s.ttl_left) }
+    }
+}
+
+/// Expires an entry fetched from Redis when it expires there (the cache's `time_to_live`
+/// bounds every entry anyway).
+struct ExpireWithShared;
+
+impl moka::Expiry<String, Entry> for ExpireWithShared {
+    fn expire_after_create(&self, _key: &String, value: &Entry, _created_at: std::time::Instant) -> Option<Duration> {
+        value.ttl_left
+    }
+}
+
 /// The cache, or a pass-through when disabled.
 #[derive(Clone)]
 pub struct PredictionCache {
-    inner: Option<moka::future::Cache<String, Arc<Prediction>>>,
+    inner: Option<moka::future::Cache<String, Entry>>,
     shared: Option<Arc<SharedCache>>,
 }
 
@@ -237,9 +264,10 @@ impl PredictionCache {
         }
         let cache = moka::future::Cache::builder()
             // Weighed in KiB, so a few traced predictions cannot take all memory.
-            .weigher(|key: &String, p: &Arc<Prediction>| entry_weight_kib(key, p))
+            .weigher(|key: &String, e: &Entry| entry_weight_kib(key, &e.prediction))
             .max_capacity(s.max_size_kib)
             .time_to_live(Duration::from_secs(s.ttl_s))
+            .expire_after(ExpireWithShared)
             .eviction_listener(|_key, _value, cause| {
                 let cause = match cause {
                     RemovalCause::Expired => "expired",
@@ -287,15 +315,16 @@ impl PredictionCache {
     pub async fn get(&self, key: &str) -> Option<(Arc<Prediction>, CacheSource)> {
         let cache = self.inner.as_ref()?;
         let found = match cache.get(key).await {
-            Some(p) => {
+            Some(e) => {
                 metrics::counter!(names::CACHE_LOCAL_HITS).increment(1);
-                Some((p, CacheSource::LocalHit))
+                Some((e.prediction, CacheSource::LocalHit))
             }
             None => match &self.shared {
                 Some(shared) => match shared.get(key).await {
-                    Some(p) => {
-                        let p = Arc::new(p);
-                        cache.insert(key.to_string(), p.clone()).await;
+                    Some(s) => {
+                        let e = Entry::shared(s);
+                        let p = e.prediction.clone();
+                        cache.insert(key.to_string(), e).await;
                         Some((p, CacheSource::SharedHit))
                     }
                     None => None,
@@ -331,9 +360,9 @@ impl PredictionCache {
             .try_get_with_by_ref(&key, async {
                 let lock = match shared {
                     Some(s) => match s.claim(&key).await {
-                        Claim::Found(p) => {
+                        Claim::Found(s) => {
                             outcome.store(FOUND_SHARED, Ordering::SeqCst);
-                            return Ok(Arc::new(*p));
+                            return Ok(Entry::shared(*s));
                         }
                         Claim::Owner(lock) => Some(lock),
                         Claim::Alone => None,
@@ -358,7 +387,7 @@ impl PredictionCache {
                 if let Some(lock) = lock {
                     lock.release().await;
                 }
-                result.map(Arc::new)
+                result.map(Entry::local)
             })
             .await;
         let source = match outcome.load(Ordering::SeqCst) {
@@ -374,7 +403,7 @@ impl PredictionCache {
         if source != CacheSource::Miss {
             metrics::counter!(names::CACHE_HITS).increment(1);
         }
-        result.map(|p| (p, Some(source))).map_err(|e| (*e).clone())
+        result.map(|e| (e.prediction, Some(source))).map_err(|e| (*e).clone())
     }
 }
 

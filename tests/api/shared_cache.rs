@@ -258,3 +258,23 @@ async fn a_lock_left_by_a_dead_replica_lapses_and_another_simulates() {
     assert_eq!(redis_command(redis.port, &["EXISTS", &lock]), ":0");
     assert_eq!(redis_command(redis.port, &["EXISTS", &format!("ptc-brake:prediction:{}", prepared.key())]), ":1");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shared_entry_expires_locally_when_it_expires_in_redis() {
+    let redis = RedisServer::start();
+    let with_ttl = |url: String| {
+        move |s: &mut ptc_brake::service::Settings| {
+            s.cache.redis_url = url;
+            s.cache.ttl_s = 2;
+        }
+    };
+    let a = spawn_app_with(with_ttl(redis.url())).await;
+    let b = spawn_app_with(with_ttl(redis.url())).await;
+    assert_eq!(predict(&a, &notch_request()).await.1, "miss");
+    tokio::time::sleep(Duration::from_millis(1200)).await;
+    // B fetches it with about 0.8 s left of its 2 s, and keeps it no longer than that.
+    assert_eq!(predict(&b, &notch_request()).await.1, "shared-hit");
+    assert_eq!(predict(&b, &notch_request()).await.1, "local-hit");
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    assert_eq!(predict(&b, &notch_request()).await.1, "miss", "expired 2 s after its simulation, here too");
+}

@@ -46,10 +46,19 @@ pub enum SharedCacheError {
     NoRuntime,
 }
 
+/// A prediction found in Redis, with the time it has left there: kept locally no longer, so
+/// an entry lives `cache.ttl_s` from its simulation wherever it is cached.
+pub struct Shared {
+    /// The prediction.
+    pub prediction: Prediction,
+    /// Its remaining time to live in Redis.
+    pub ttl_left: Duration,
+}
+
 /// What Redis said about a key this replica is about to simulate.
 pub enum Claim {
     /// Another replica's result.
-    Found(Box<Prediction>),
+    Found(Box<Shared>),
     /// This replica holds the key's lock: simulate, [`SharedCache::store`], then release it.
     Owner(LockGuard),
     /// Redis is unavailable, or another replica's simulation did not finish within
@@ -184,7 +193,16 @@ impl SharedCache {
     /// the connection itself is fine.
     async fn call<T: redis::FromRedisValue>(&self, op: &'static str, cmd: redis::Cmd) -> Result<T, Unavailable> {
         let mut conn = self.conn.clone();
-        match tokio::time::timeout(self.timeout, cmd.query_async::<T>(&mut conn)).await {
+        self.bounded(op, async move { cmd.query_async::<T>(&mut conn).await }).await
+    }
+
+    /// A call's outcome, bounded by the timeout and recorded in the health (see [`Self::call`]).
+    async fn bounded<T>(
+        &self,
+        op: &'static str,
+        call: impl std::future::Future<Output = redis::RedisResult<T>>,
+    ) -> Result<T, Unavailable> {
+        match tokio::time::timeout(self.timeout, call).await {
             Ok(Ok(v)) => {
                 self.health.succeeded();
                 Ok(v)
@@ -213,7 +231,7 @@ impl SharedCache {
 
     /// The shared entry for `key`, if Redis is available and has one (a hit or a miss,
     /// counted). An entry that does not parse (written by an incompatible build) is a miss.
-    pub async fn get(&self, key: &str) -> Option<Prediction> {
+    pub async fn get(&self, key: &str) -> Option<Shared> {
         if !self.health.should_try() {
             return None;
         }
@@ -222,12 +240,25 @@ impl SharedCache {
         found
     }
 
-    async fn fetch(&self, key: &str) -> Result<Option<Prediction>, Unavailable> {
-        let mut cmd = redis::cmd("GET");
-        cmd.arg(format!("{ENTRY_PREFIX}{key}"));
-        let raw: Option<Vec<u8>> = self.call("get", cmd).await?;
+    /// The entry and its remaining time to live in Redis (one round trip: GET and PTTL).
+    async fn fetch(&self, key: &str) -> Result<Option<Shared>, Unavailable> {
+        let entry = format!("{ENTRY_PREFIX}{key}");
+        let mut pipe = redis::pipe();
+        pipe.cmd("GET").arg(&entry).cmd("PTTL").arg(&entry);
+        let mut conn = self.conn.clone();
+        let (raw, pttl_ms): (Option<Vec<u8>>, i64) =
+            self.bounded("get", async move { pipe.query_async(&mut conn).await }).await?;
         let found = raw.and_then(|bytes| match serde_json::from_slice::<Prediction>(&bytes) {
-            Ok(p) => Some(p),
+            Ok(prediction) => {
+                // PTTL is -1 for an entry without expiry (not one of ours) and -2 if it just
+                // expired between the two commands: then the full TTL, or nothing.
+                let ttl_left = match u64::try_from(pttl_ms) {
+                    Ok(ms) => Duration::from_millis(ms),
+                    Err(_) if pttl_ms == -1 => Duration::from_millis(self.ttl_ms),
+                    Err(_) => return None,
+                };
+                Some(Shared { prediction, ttl_left })
+            }
             Err(e) => {
                 tracing::debug!(error = %e, "shared cache: unreadable entry, treated as a miss");
                 None
