@@ -19,7 +19,8 @@ use utoipa::{IntoParams, ToSchema};
     tag = "predict",
     request_body = PredictRequest,
     responses(
-        (status = 200, description = "The prediction", body = PredictionResponse),
+        (status = 200, description = "The prediction", body = PredictionResponse,
+            headers(("x-cache" = String, description = "`local-hit`, `shared-hit` (from the shared Redis cache) or `miss`"))),
         (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
             headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
@@ -136,7 +137,8 @@ impl PredictQuery {
     tag = "predict",
     params(PredictQuery),
     responses(
-        (status = 200, description = "The prediction", body = PredictionResponse),
+        (status = 200, description = "The prediction", body = PredictionResponse,
+            headers(("x-cache" = String, description = "`local-hit`, `shared-hit` (from the shared Redis cache) or `miss`"))),
         (status = 400, description = "Missing, mistyped or unknown parameter", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
             headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
