@@ -194,51 +194,47 @@ mod tests {
         json::<Outer>(text.as_bytes()).unwrap_err()
     }
 
+    /// Each text fails at `field` with a message containing `words`, and no Rust type name.
+    fn check(cases: &[(&str, &str, &str)]) {
+        for (text, field, words) in cases {
+            let e = fail(text);
+            assert_eq!(e.field, *field, "{text}");
+            assert!(e.message.contains(words), "{text}: {}", e.message);
+            for rust in ["f64", "u32", "struct", "Vec", "trailing characters"] {
+                assert!(!e.message.contains(rust), "{text}: {}", e.message);
+            }
+        }
+    }
+
     #[test]
     fn a_wrong_type_names_the_field_in_words() {
-        let e = fail(r#"{"speed_kmh": "80", "items": []}"#);
-        assert_eq!(e.field, "speed_kmh");
-        assert!(e.message.starts_with("must be a number, got string \"80\""), "{}", e.message);
-        assert!(e.message.contains("line 1"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 80, "items": [{"x_m": 1, "n": -1}]}"#);
-        assert_eq!(e.field, "items[0].n");
-        assert!(e.message.contains("whole number"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 80, "items": 3}"#);
-        assert_eq!(e.field, "items");
-        assert!(!e.message.contains("Vec") && e.message.contains("an array"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 80, "items": [5]}"#);
-        assert_eq!(e.field, "items[0]");
-        assert!(e.message.starts_with("must be an object"), "{}", e.message);
-        assert!(!e.message.contains("struct"), "{}", e.message);
+        check(&[
+            (r#"{"speed_kmh": "80", "items": []}"#, "speed_kmh", "must be a number, got string \"80\" (line 1"),
+            (r#"{"speed_kmh": 80, "items": [{"x_m": 1, "n": -1}]}"#, "items[0].n", "whole number"),
+            (r#"{"speed_kmh": 80, "items": 3}"#, "items", "must be an array"),
+            (r#"{"speed_kmh": 80, "items": [5]}"#, "items[0]", "must be an object"),
+        ]);
     }
 
     #[test]
     fn rows_of_the_wrong_length_say_so() {
-        let e = fail(r#"{"speed_kmh": 80, "items": [{"x_m": 1, "row": [1, 2, 3]}]}"#);
-        assert_eq!(e.field, "items[0].row");
-        assert!(e.message.contains("too many values"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 80, "items": [{"x_m": 1, "row": [1]}]}"#);
-        assert_eq!(e.field, "items[0].row");
-        assert!(e.message.contains("got 1 values"), "{}", e.message);
+        check(&[
+            (r#"{"speed_kmh": 80, "items": [{"x_m": 1, "row": [1, 2, 3]}]}"#, "items[0].row", "too many values"),
+            (r#"{"speed_kmh": 80, "items": [{"x_m": 1, "row": [1]}]}"#, "items[0].row", "got 1 values"),
+        ]);
     }
 
     #[test]
     fn missing_and_unknown_fields_are_named() {
-        let e = fail(r#"{"items": []}"#);
-        assert_eq!(e.field, "speed_kmh");
-        assert!(e.message.starts_with("required"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 1, "items": [{"x_m": 1, "y": 2}]}"#);
-        assert_eq!(e.field, "items[0].y");
-        assert!(e.message.contains("unknown field `y`"), "{}", e.message);
+        check(&[
+            (r#"{"items": []}"#, "speed_kmh", "required"),
+            (r#"{"speed_kmh": 1, "items": [{"x_m": 1, "y": 2}]}"#, "items[0].y", "unknown field `y`"),
+        ]);
     }
 
     #[test]
     fn syntax_errors_are_the_whole_body() {
-        let e = fail(r#"{"speed_kmh": 80,"#);
-        assert_eq!(e.field, "");
-        assert!(e.message.contains("ends early"), "{}", e.message);
-        let e = fail(r#"{"speed_kmh": 80, "items": []} x"#);
-        assert!(e.message.contains("text after"), "{}", e.message);
+        check(&[(r#"{"speed_kmh": 80,"#, "", "ends early"), (r#"{"speed_kmh": 80, "items": []} x"#, "", "text after")]);
     }
 
     #[test]

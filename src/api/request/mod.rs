@@ -122,12 +122,7 @@ mod tests {
     use super::*;
 
     fn base() -> serde_json::Value {
-        serde_json::json!({
-            "consist": [{"preset": "locomotive_sd90mac"}, {"preset": "wagon_loaded", "count": 2}],
-            "initial_speed_kmh": 54.0,
-            "adhesion": {"constant": 0.4},
-            "braking": {"motor": "dc", "control": {"notch": 2}}
-        })
+        serde_json::from_str(include_str!("../../../examples/requests/notch2-three-cars.json")).unwrap()
     }
 
     fn parse(v: serde_json::Value) -> Result<Scenario, String> {
