@@ -212,7 +212,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     let mut obs = Observation::default();
     let mut sample = Observation::default();
 
-    let mut observer = |v: &StepView| -> Flow {
+    let mut observer = |v: &mut StepView| -> Flow {
         if v.landed {
             // The step ends where an input jumps (a μ step, say): close the step with the
             // left-side values, then open the next one with the right-side values at no cost
@@ -227,14 +227,14 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         }
         rec.last_accel = obs.mean_accel_mps2;
         rec.last_energy = Some((obs.kinetic_energy_j, obs.elastic_energy_j, obs.work_j));
-        let speed_at = |t: f64| weights.iter().map(|&(i, w)| w * v.interp(i, t)).sum::<f64>();
+        let speed_at = |v: &StepView, t: f64| weights.iter().map(|&(i, w)| w * v.interp(i, t)).sum::<f64>();
         let stop_here = obs.mean_speed_mps <= v_stop;
         let t_cut = if stop_here {
             // Bisection on the cubic interpolant for the mean speed reaching v_stop.
             let (mut a, mut b) = (v.t0, v.t1);
             for _ in 0..60 {
                 let m = 0.5 * (a + b);
-                if speed_at(m) > v_stop {
+                if speed_at(v, m) > v_stop {
                     a = m;
                 } else {
                     b = m;
@@ -247,7 +247,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         if let Some((dt, next, tr)) = rec.trace.as_mut() {
             while *next + *dt <= t_cut + 1e-12 {
                 *next += *dt;
-                v.interp_all(*next, &mut ybuf);
+                v.state_at(*next, &mut ybuf);
                 model.rhs(*next, &ybuf, &mut fbuf);
                 model.observe_into(*next, &ybuf, &fbuf, &mut sample);
                 push_sample(tr, *next, &sample);
@@ -257,8 +257,8 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
             let h = 1e-6 * (v.t1 - v.t0).max(1e-9);
             let t_lo = (t_cut - h).max(v.t0);
             let t_hi = (t_cut + h).min(v.t1);
-            let accel = (speed_at(t_hi) - speed_at(t_lo)) / (t_hi - t_lo);
-            let vs = speed_at(t_cut).max(0.0);
+            let accel = (speed_at(v, t_hi) - speed_at(v, t_lo)) / (t_hi - t_lo);
+            let vs = speed_at(v, t_cut).max(0.0);
             let x = v.interp(front, t_cut);
             // The last v_low²/(2a) metres at the deceleration reached at v_low.
             let (dx, dt) = if accel < 0.0 { (vs * vs / (-2.0 * accel), vs / -accel) } else { (0.0, 0.0) };
@@ -286,12 +286,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
         Flow::Continue
     };
 
-    // Trace samples are landed on, not interpolated: between steps the cubic interpolant does
-    // not follow the fast wheel-spin and creep states.
-    let extra_breakpoints: Vec<f64> = match s.output.trace_interval_s {
-        Some(dt) => (1..).map(|k| k as f64 * dt).take_while(|&t| t < s.model.max_time_s).collect(),
-        None => Vec::new(),
-    };
     let (stats, method): (Stats, &str) = match s.model.solver {
         SolverKind::Implicit => {
             let st = Settings {
@@ -300,7 +294,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 h_max: 2.0,
                 max_steps: 2_000_000,
                 deadline: budget.deadline,
-                extra_breakpoints: extra_breakpoints.clone(),
             };
             (rosenbrock::integrate(model, 0.0, &y0, &st, &mut observer)?, "rosenbrock23")
         }
@@ -311,7 +304,6 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
                 h_max: 1e-3,
                 max_steps: 200_000_000,
                 deadline: budget.deadline,
-                extra_breakpoints: extra_breakpoints.clone(),
             };
             (explicit::integrate(model, 0.0, &y0, &st, &mut observer)?, "dopri5")
         }

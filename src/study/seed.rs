@@ -7,7 +7,8 @@
 //! same request with a trace: for chapter 4 at a tighter tolerance ([`TRACE_RTOL`]), kept from
 //! when trace samples between implicit steps were interpolated and the interpolated wheel spin
 //! gave spurious normalized-creep swings; for chapter 5 at the request's own tolerance, since
-//! samples are now step ends (see `docs/study.md`). The study prints and writes:
+//! samples are now computed by a solver step from the last accepted state (see
+//! `docs/study.md`). The study prints and writes:
 //!
 //! * `summary.csv`: one row per run (stopping distance and time, creep, lock-up, couplers,
 //!   MRAC tracking);
@@ -174,8 +175,9 @@ pub(super) enum Mode {
     AsGiven,
     /// With a [`TRACE_INTERVAL_S`] trace at [`TRACE_RTOL`] (chapter 4, see the module notes).
     TracedTight,
-    /// With a [`TRACE_INTERVAL_S`] trace at the request's own tolerance. Trace samples are step
-    /// ends (the solver lands on them), so they need no tighter tolerance (chapter 5).
+    /// With a [`TRACE_INTERVAL_S`] trace at the request's own tolerance. Each sample is a solver
+    /// step from the last accepted state, as accurate as the steps, so it needs no tighter
+    /// tolerance (chapter 5).
     Traced,
 }
 

@@ -2,7 +2,7 @@
 //! integrator that shares nothing with the implicit one but the equations, kept to
 //! cross-check it and as the benchmark baseline.
 
-use super::{error_norm, sorted_breakpoints, Flow, Settings, SolveError, Stats, StepView, System};
+use super::{error_norm, sorted_breakpoints, Flow, Resample, Settings, SolveError, Stats, StepView, System};
 use std::time::Instant;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
@@ -19,20 +19,79 @@ const A: [[f64; 6]; 7] = [
 const E: [f64; 7] =
     [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
 
+/// The six stages after `k[0] = f(t, y)`: the new state into `ynew`, its rate into `k[6]`
+/// (the left limit when `landing` on a breakpoint).
+#[allow(clippy::too_many_arguments)]
+fn stages(
+    sys: &dyn System,
+    k: &mut [Vec<f64>],
+    t: f64,
+    y: &[f64],
+    h: f64,
+    landing: bool,
+    ytmp: &mut [f64],
+    ynew: &mut [f64],
+) {
+    for s in 1..7 {
+        for i in 0..y.len() {
+            let mut acc = y[i];
+            for (j, kj) in k.iter().enumerate().take(s) {
+                acc += h * A[s][j] * kj[i];
+            }
+            ytmp[i] = acc;
+        }
+        let ts = if landing && s >= 5 { t + h - 1e-9 * h } else { t + C[s] * h };
+        let (_, tail) = k.split_at_mut(s);
+        sys.rhs(ts, ytmp, &mut tail[0]);
+        if s == 6 {
+            ynew.copy_from_slice(ytmp);
+        }
+    }
+}
+
+/// States inside an accepted step by a shorter step from its start, in stage vectors of its
+/// own: the step's `k[0]` and `k[6]` carry over to the next one.
+struct Resampler<'a> {
+    sys: &'a dyn System,
+    k: &'a mut Vec<Vec<f64>>,
+    ytmp: &'a mut [f64],
+    t0: f64,
+    y0: &'a [f64],
+    f0: &'a [f64],
+    t1: f64,
+    y1: &'a [f64],
+}
+
+impl Resample for Resampler<'_> {
+    fn state_at(&mut self, t: f64, out: &mut [f64]) {
+        if t >= self.t1 || t <= self.t0 {
+            out.copy_from_slice(if t <= self.t0 { self.y0 } else { self.y1 });
+            return;
+        }
+        if self.k.is_empty() {
+            *self.k = (0..7).map(|_| vec![0.0; self.y0.len()]).collect();
+        }
+        self.k[0].copy_from_slice(self.f0);
+        stages(self.sys, self.k, self.t0, self.y0, t - self.t0, false, self.ytmp, out);
+    }
+}
+
 /// Integrates with DOPRI5, `h ≤ settings.h_max`.
 pub fn integrate(
     sys: &dyn System,
     t0: f64,
     y0: &[f64],
     settings: &Settings,
-    observer: &mut dyn FnMut(&StepView) -> Flow,
+    observer: &mut dyn FnMut(&mut StepView) -> Flow,
 ) -> Result<Stats, SolveError> {
     let n = sys.n();
     let atol = sys.atol();
-    let breaks = sorted_breakpoints(sys, t0, &settings.extra_breakpoints);
+    let breaks = sorted_breakpoints(sys, t0);
     let mut next_break = 0usize;
     let mut stats = Stats::default();
     let mut k: Vec<Vec<f64>> = (0..7).map(|_| vec![0.0; n]).collect();
+    // Stage vectors of the trace samples' steps, made when the first sample is asked for.
+    let mut sample_k: Vec<Vec<f64>> = Vec::new();
     let mut y = y0.to_vec();
     let mut ytmp = vec![0.0; n];
     let mut ynew = vec![0.0; n];
@@ -67,22 +126,7 @@ pub fn integrate(
         if h < 1e-14 * t.abs().max(1.0) {
             return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
         }
-        for s in 1..7 {
-            for i in 0..n {
-                let mut acc = y[i];
-                for (j, kj) in k.iter().enumerate().take(s) {
-                    acc += h * A[s][j] * kj[i];
-                }
-                ytmp[i] = acc;
-            }
-            let ts = if landing && s >= 5 { t + h - 1e-9 * h } else { t + C[s] * h };
-            let (head, tail) = k.split_at_mut(s);
-            let _ = head;
-            sys.rhs(ts, &ytmp, &mut tail[0]);
-            if s == 6 {
-                ynew.copy_from_slice(&ytmp);
-            }
-        }
+        stages(sys, &mut k, t, &y, h, landing, &mut ytmp, &mut ynew);
         stats.rhs_evals += 6;
         for i in 0..n {
             let mut e = 0.0;
@@ -96,8 +140,27 @@ pub fn integrate(
             stats.steps += 1;
             let t_new = t + h;
             let flow = {
-                let view = StepView { t0: t, t1: t_new, y0: &y, f0: &k[0], y1: &ynew, f1: &k[6], landed: landing };
-                observer(&view)
+                let mut resampler = Resampler {
+                    sys,
+                    k: &mut sample_k,
+                    ytmp: &mut ytmp,
+                    t0: t,
+                    y0: &y,
+                    f0: &k[0],
+                    t1: t_new,
+                    y1: &ynew,
+                };
+                let mut view = StepView {
+                    t0: t,
+                    t1: t_new,
+                    y0: &y,
+                    f0: &k[0],
+                    y1: &ynew,
+                    f1: &k[6],
+                    landed: landing,
+                    resample: &mut resampler,
+                };
+                observer(&mut view)
             };
             std::mem::swap(&mut y, &mut ynew);
             t = t_new;

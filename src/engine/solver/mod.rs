@@ -100,8 +100,14 @@ pub trait System {
     }
 }
 
+/// The state inside a step just accepted, computed without touching the integration path.
+pub(crate) trait Resample {
+    /// Writes the state at t in (t0, t1] into `out`.
+    fn state_at(&mut self, t: f64, out: &mut [f64]);
+}
+
 /// One accepted step, for observers: the end points with their derivatives, enough for a
-/// cubic Hermite interpolant.
+/// cubic Hermite interpolant, and [`StepView::state_at`] for an accurate state inside it.
 pub struct StepView<'a> {
     /// Start time (s).
     pub t0: f64,
@@ -118,19 +124,21 @@ pub struct StepView<'a> {
     /// Whether t1 is a time breakpoint: the model's inputs jump there, and what the state
     /// means at t1 depends on the side.
     pub landed: bool,
+    resample: &'a mut dyn Resample,
 }
 
 impl StepView<'_> {
+    /// The state at t in (t0, t1] by a fresh step of the integrator from (t0, y0): as accurate
+    /// as the accepted step, also for the fast wheel-spin and creep states that the cubic
+    /// interpolant does not follow. The integration path is left as it is, so what an
+    /// observer samples cannot change what the integrator computes.
+    pub fn state_at(&mut self, t: f64, out: &mut [f64]) {
+        self.resample.state_at(t, out);
+    }
+
     /// Cubic Hermite interpolation of component `i` at time t in [t0, t1].
     pub fn interp(&self, i: usize, t: f64) -> f64 {
         hermite(self.t0, self.t1, self.y0[i], self.f0[i], self.y1[i], self.f1[i], t)
-    }
-
-    /// Interpolates the whole state at t into `out`.
-    pub fn interp_all(&self, t: f64, out: &mut [f64]) {
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = self.interp(i, t);
-        }
     }
 }
 
@@ -214,9 +222,6 @@ pub struct Settings {
     pub max_steps: usize,
     /// Wall-clock deadline.
     pub deadline: Option<Instant>,
-    /// Times to land steps on besides the model's own breakpoints (trace samples, so they are
-    /// exact step ends rather than interpolated).
-    pub extra_breakpoints: Vec<f64>,
 }
 
 /// Weighted max-norm of an error estimate.
@@ -233,10 +238,9 @@ pub(crate) fn error_norm(err: &[f64], y0: &[f64], y1: &[f64], atol: &[f64], rtol
     m
 }
 
-/// Breakpoints after `t`, sorted and deduplicated.
-pub(crate) fn sorted_breakpoints(sys: &dyn System, t0: f64, extra: &[f64]) -> Vec<f64> {
-    let mut b: Vec<f64> =
-        sys.time_breakpoints().into_iter().chain(extra.iter().copied()).filter(|&x| x > t0 && x.is_finite()).collect();
+/// The model's breakpoints after `t0`, sorted and deduplicated.
+pub(crate) fn sorted_breakpoints(sys: &dyn System, t0: f64) -> Vec<f64> {
+    let mut b: Vec<f64> = sys.time_breakpoints().into_iter().filter(|&x| x > t0 && x.is_finite()).collect();
     b.sort_by(f64::total_cmp);
     b.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
     b

@@ -3,7 +3,9 @@
 //! last stage's rate reused as the next step's first (FSAL).
 
 use super::sparse_lu::SparseLu;
-use super::{error_norm, sorted_breakpoints, Flow, Jacobian, Settings, SolveError, Stats, StepView, System};
+use super::{
+    error_norm, hermite, sorted_breakpoints, Flow, Jacobian, Resample, Settings, SolveError, Stats, StepView, System,
+};
 use std::time::Instant;
 
 const D: f64 = 0.292_893_218_813_452_4; // 1/(2 + √2)
@@ -75,46 +77,188 @@ impl Work {
     }
 }
 
+/// The stage vectors of one step.
+struct Stages {
+    k1: Vec<f64>,
+    k2: Vec<f64>,
+    k3: Vec<f64>,
+    f1: Vec<f64>,
+    tv: Vec<f64>,
+    ytmp: Vec<f64>,
+    scratch: Vec<f64>,
+    err: Vec<f64>,
+}
+
+impl Stages {
+    fn new(n: usize, np: usize) -> Self {
+        let v = || vec![0.0; n];
+        Self { k1: v(), k2: v(), k3: v(), f1: v(), tv: v(), ytmp: v(), scratch: vec![0.0; n - np], err: v() }
+    }
+}
+
+/// The system with its split and the factorization: what a step needs besides its vectors.
+struct Method<'a> {
+    sys: &'a dyn System,
+    np: usize,
+    rate: Vec<usize>,
+    atol: Vec<f64>,
+    rtol: f64,
+    work: Work,
+}
+
+/// dy/dt at (t, y), with ∂(du/dt)/∂y into `jac` when given.
+fn eval_full(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
+    let np = rate.len();
+    let (dp, du) = out.split_at_mut(np);
+    for (j, &r) in rate.iter().enumerate() {
+        dp[j] = y[np + r];
+    }
+    sys.eval(t, y, du, jac);
+}
+
+impl Method<'_> {
+    fn eval_full(&self, t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
+        eval_full(self.sys, &self.rate, t, y, out, jac);
+    }
+
+    /// One step of size h from (t, y) with f0 = f(t, y), using the Jacobian in `work`: the
+    /// new state into `ynew`, the rate there into `f2` (the left limit when `landing` on a
+    /// breakpoint), and the weighted error norm returned.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        st: &mut Stages,
+        t: f64,
+        y: &[f64],
+        f0: &[f64],
+        h: f64,
+        landing: bool,
+        ynew: &mut [f64],
+        f2: &mut [f64],
+        stats: &mut Stats,
+    ) -> Result<f64, SolveError> {
+        let n = y.len();
+        let hd = h * D;
+        if let Err(e) = self.work.factor(hd) {
+            return Err(SolveError::Failed { t_s: t, reason: e });
+        }
+        stats.lu_factorizations += 1;
+        let Stages { k1, k2, k3, f1, tv, ytmp, scratch, err } = st;
+        // T = ∂f/∂t by a forward difference, only where the model depends on time.
+        let time_dep = self.sys.depends_on_time(t, t + h);
+        if time_dep {
+            let dt = 1e-7 * h.max(1e-6);
+            self.eval_full(t + dt, y, tv, None);
+            stats.rhs_evals += 1;
+            for i in 0..n {
+                tv[i] = (tv[i] - f0[i]) / dt;
+            }
+        }
+        // k1 = W⁻¹(F0 + hd·T)
+        for i in 0..n {
+            k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
+        }
+        self.work.solve(self.np, &self.rate, hd, k1, scratch);
+        // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
+        for i in 0..n {
+            ytmp[i] = y[i] + 0.5 * h * k1[i];
+        }
+        self.eval_full(t + 0.5 * h, ytmp, f1, None);
+        for i in 0..n {
+            k2[i] = f1[i] - k1[i];
+        }
+        self.work.solve(self.np, &self.rate, hd, k2, scratch);
+        for i in 0..n {
+            k2[i] += k1[i];
+            ynew[i] = y[i] + h * k2[i];
+        }
+        // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
+        let t_end_eval = if landing { t + h - 1e-9 * h } else { t + h };
+        self.eval_full(t_end_eval, ynew, f2, None);
+        // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
+        for i in 0..n {
+            k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
+        }
+        self.work.solve(self.np, &self.rate, hd, k3, scratch);
+        stats.rhs_evals += 2;
+        for i in 0..n {
+            err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
+        }
+        Ok(error_norm(err, y, ynew, &self.atol, self.rtol))
+    }
+}
+
+/// States inside an accepted step by a shorter step from its start: the work's Jacobian is
+/// still the one at the step's start, and the next step evaluates and factors its own.
+struct Resampler<'a, 'm> {
+    method: &'a mut Method<'m>,
+    stages: &'a mut Stages,
+    f_end: &'a mut Vec<f64>,
+    t0: f64,
+    y0: &'a [f64],
+    f0: &'a [f64],
+    t1: f64,
+    y1: &'a [f64],
+    f1: &'a [f64],
+}
+
+impl Resample for Resampler<'_, '_> {
+    fn state_at(&mut self, t: f64, out: &mut [f64]) {
+        if t >= self.t1 {
+            out.copy_from_slice(self.y1);
+            return;
+        }
+        // The sample's own work is not the integration's: it is left out of the statistics.
+        let mut uncounted = Stats::default();
+        let h = t - self.t0;
+        let stepped = h > 0.0
+            && self
+                .method
+                .step(self.stages, self.t0, self.y0, self.f0, h, false, out, self.f_end, &mut uncounted)
+                .is_ok();
+        if !stepped || !out.iter().all(|v| v.is_finite()) {
+            // A factorization that fails on the shorter step (it has not been seen to) falls
+            // back to the cubic interpolant rather than failing the run over a sample.
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = hermite(self.t0, self.t1, self.y0[i], self.f0[i], self.y1[i], self.f1[i], t);
+            }
+        }
+    }
+}
+
 /// Integrates from (t0, y0) until the observer stops or `settings.t_end` is reached.
 pub fn integrate(
     sys: &dyn System,
     t0: f64,
     y0: &[f64],
     settings: &Settings,
-    observer: &mut dyn FnMut(&StepView) -> Flow,
+    observer: &mut dyn FnMut(&mut StepView) -> Flow,
 ) -> Result<Stats, SolveError> {
     let n = sys.n();
     let np = sys.n_pos();
-    let rate = sys.rate_index().to_vec();
-    let atol = sys.atol();
-    let breaks = sorted_breakpoints(sys, t0, &settings.extra_breakpoints);
+    let breaks = sorted_breakpoints(sys, t0);
     let mut next_break = 0usize;
     let mut stats = Stats::default();
 
+    let rate = sys.rate_index().to_vec();
     let mut jac = Jacobian::default();
     let mut y = y0.to_vec();
     let mut f0 = vec![0.0; n];
-    let eval_full = |t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>| {
-        let (dp, du) = out.split_at_mut(np);
-        for (j, &r) in rate.iter().enumerate() {
-            dp[j] = y[np + r];
-        }
-        sys.eval(t, y, du, jac);
-    };
     jac.begin();
-    eval_full(t0, &y, &mut f0, Some(&mut jac));
+    eval_full(sys, &rate, t0, &y, &mut f0, Some(&mut jac));
     jac.finish();
     stats.rhs_evals += 1;
     stats.jacobian_evals += 1;
-    let mut work = Work::new(sys, jac);
+    let work = Work::new(sys, jac);
+    let mut method = Method { sys, np, rate, atol: sys.atol(), rtol: settings.rtol, work };
     let mut have_jac = true;
 
-    let (mut k1, mut k2, mut k3) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let (mut f1, mut f2, mut tv) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut ytmp = vec![0.0; n];
+    let mut stages = Stages::new(n, np);
+    // Stage vectors of the trace samples' steps, made when the first sample is asked for.
+    let mut sample_stages: Option<Stages> = None;
+    let mut sample_f = vec![0.0; n];
     let mut ynew = vec![0.0; n];
-    let mut scratch = vec![0.0; n - np];
-    let mut err = vec![0.0; n];
+    let mut f2 = vec![0.0; n];
 
     let mut t = t0;
     let mut h = (settings.h_max).min(1e-3);
@@ -158,65 +302,42 @@ pub fn integrate(
         }
         if !have_jac {
             // The Jacobian pass also yields f(t, y), the same value FSAL carried over.
-            work.jac.begin();
-            eval_full(t, &y, &mut f0, Some(&mut work.jac));
-            work.jac.finish();
+            method.work.jac.begin();
+            eval_full(sys, &method.rate, t, &y, &mut f0, Some(&mut method.work.jac));
+            method.work.jac.finish();
             stats.jacobian_evals += 1;
             stats.rhs_evals += 1;
             have_jac = true;
         }
-        let hd = h * D;
-        if let Err(e) = work.factor(hd) {
-            return Err(SolveError::Failed { t_s: t, reason: e });
-        }
-        stats.lu_factorizations += 1;
-        // T = ∂f/∂t by a forward difference, only where the model depends on time.
-        let time_dep = sys.depends_on_time(t, t + h);
-        if time_dep {
-            let dt = 1e-7 * h.max(1e-6);
-            eval_full(t + dt, &y, &mut tv, None);
-            stats.rhs_evals += 1;
-            for i in 0..n {
-                tv[i] = (tv[i] - f0[i]) / dt;
-            }
-        }
-        // k1 = W⁻¹(F0 + hd·T)
-        for i in 0..n {
-            k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
-        }
-        work.solve(np, &rate, hd, &mut k1, &mut scratch);
-        // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
-        for i in 0..n {
-            ytmp[i] = y[i] + 0.5 * h * k1[i];
-        }
-        eval_full(t + 0.5 * h, &ytmp, &mut f1, None);
-        for i in 0..n {
-            k2[i] = f1[i] - k1[i];
-        }
-        work.solve(np, &rate, hd, &mut k2, &mut scratch);
-        for i in 0..n {
-            k2[i] += k1[i];
-            ynew[i] = y[i] + h * k2[i];
-        }
-        // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
-        let t_end_eval = if landing { t + h - 1e-9 * h } else { t + h };
-        eval_full(t_end_eval, &ynew, &mut f2, None);
-        // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
-        for i in 0..n {
-            k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
-        }
-        work.solve(np, &rate, hd, &mut k3, &mut scratch);
-        stats.rhs_evals += 2;
-        for i in 0..n {
-            err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
-        }
-        let en = error_norm(&err, &y, &ynew, &atol, settings.rtol);
+        let en = method.step(&mut stages, t, &y, &f0, h, landing, &mut ynew, &mut f2, &mut stats)?;
         let finite = ynew.iter().all(|v| v.is_finite());
         if en <= 1.0 && finite {
             stats.steps += 1;
             let t_new = t + h;
-            let view = StepView { t0: t, t1: t_new, y0: &y, f0: &f0, y1: &ynew, f1: &f2, landed: landing };
-            let flow = observer(&view);
+            let flow = {
+                let mut resampler = Resampler {
+                    method: &mut method,
+                    stages: sample_stages.get_or_insert_with(|| Stages::new(n, np)),
+                    f_end: &mut sample_f,
+                    t0: t,
+                    y0: &y,
+                    f0: &f0,
+                    t1: t_new,
+                    y1: &ynew,
+                    f1: &f2,
+                };
+                let mut view = StepView {
+                    t0: t,
+                    t1: t_new,
+                    y0: &y,
+                    f0: &f0,
+                    y1: &ynew,
+                    f1: &f2,
+                    landed: landing,
+                    resample: &mut resampler,
+                };
+                observer(&mut view)
+            };
             std::mem::swap(&mut y, &mut ynew);
             t = t_new;
             if on_event {
@@ -224,7 +345,7 @@ pub fn integrate(
             }
             if landing {
                 // A fresh derivative on the right side of the breakpoint.
-                eval_full(t, &y, &mut f0, None);
+                method.eval_full(t, &y, &mut f0, None);
                 stats.rhs_evals += 1;
             } else {
                 std::mem::swap(&mut f0, &mut f2);
