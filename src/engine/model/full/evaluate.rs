@@ -1,0 +1,294 @@
+//! The right-hand side of chapter 3, body by body, in one pass that fills the rates, the
+//! Jacobian rows (through [`Sink`]) and, when asked, the observation. The order of the forces
+//! is the order of the Jacobian's entries, fixed by the first evaluation.
+
+use super::super::forces::Sink;
+use super::super::{Observation, WorkTerms};
+use super::{tb, xb, xw, zb, Car, CtrlOut, FullModel, TC, XC, ZC};
+use crate::engine::brakes::MotorKind;
+use crate::engine::disturbance::Target;
+use crate::engine::scenario::GRAVITY_MPS2;
+use crate::engine::vehicle::VehicleParams;
+
+/// One vehicle's place in the state: columns of y and rows of the u block.
+pub(super) struct At<'a> {
+    pub(super) c: &'a Car,
+    np: usize,
+    y: &'a [f64],
+}
+
+impl At<'_> {
+    /// Column in y of local position j.
+    pub(super) fn p(&self, j: usize) -> usize {
+        self.c.p_off + j
+    }
+    /// Column in y of local rate j.
+    pub(super) fn u(&self, j: usize) -> usize {
+        self.np + self.c.u_off + j
+    }
+    /// Row in the u block of local rate j.
+    pub(super) fn r(&self, j: usize) -> usize {
+        self.c.u_off + j
+    }
+    fn pos(&self, j: usize) -> f64 {
+        self.y[self.p(j)]
+    }
+    fn vel(&self, j: usize) -> f64 {
+        self.y[self.u(j)]
+    }
+}
+
+/// A vehicle's suspension constants for both sides (the factor 2 of eq 3.2, 3.6, 3.10), the
+/// primary ones scaled by the chapter-6 disturbance.
+struct Springs {
+    kxs: f64,
+    cxs: f64,
+    kzs: f64,
+    czs: f64,
+    kxp: f64,
+    cxp: f64,
+    kzp: f64,
+    czp: f64,
+}
+
+impl Springs {
+    fn of(p: &VehicleParams, fp: f64) -> Self {
+        Self {
+            kxs: 2.0 * p.secondary_stiffness_x_n_per_m,
+            cxs: 2.0 * p.secondary_damping_x_ns_per_m,
+            kzs: 2.0 * p.secondary_stiffness_z_n_per_m,
+            czs: 2.0 * p.secondary_damping_z_ns_per_m,
+            kxp: 2.0 * fp * p.primary_stiffness_x_n_per_m,
+            cxp: 2.0 * fp * p.primary_damping_x_ns_per_m,
+            kzp: 2.0 * fp * p.primary_stiffness_z_n_per_m,
+            czp: 2.0 * fp * p.primary_damping_z_ns_per_m,
+        }
+    }
+}
+
+impl FullModel {
+    /// Core evaluation shared by rates, Jacobian and observation.
+    pub(super) fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
+        let mut power = WorkTerms::default();
+        let ctrl_out = self.controllers(t, y, sink);
+        if let Some(o) = obs.as_deref_mut() {
+            o.controllers = ctrl_out.iter().map(|c| c.obs.clone()).collect();
+        }
+        for (i, c) in self.cars.iter().enumerate() {
+            let at = At { c, np: self.n_pos, y };
+            let springs = Springs::of(&c.p, self.dist(Target::PrimarySuspension, t));
+            let k = c.p.axles_per_bogie;
+            for b in 0..2 {
+                self.secondary_suspension(&at, &springs, b, sink, &mut power);
+                for j in 0..k {
+                    let q = b * k + j;
+                    self.primary_suspension(&at, &springs, b, j, q, sink, &mut power);
+                    self.wheelset(&at, i, q, t, &ctrl_out, sink, &mut power, obs.as_deref_mut());
+                }
+            }
+            self.aero_drag(&at, sink, &mut power);
+            if !self.level {
+                self.grade_and_curves(&at, sink, &mut power);
+            }
+            if i + 1 < self.cars.len() {
+                self.coupler_to_next(&at, i, t, sink, &mut power, obs.as_deref_mut());
+            }
+        }
+        if let Some(a) = self.audit_off {
+            sink.dudt[a] += power.brakes_j;
+            sink.dudt[a + 1] += power.resistance_j;
+            sink.dudt[a + 2] += power.creep_j;
+            sink.dudt[a + 3] += power.dampers_j;
+        }
+    }
+
+    /// Secondary suspension between the carbody and bogie b, in x (eq 3.2/3.6) and z.
+    fn secondary_suspension(&self, at: &At, sp: &Springs, b: usize, sink: &mut Sink, power: &mut WorkTerms) {
+        let p = &at.c.p;
+        let (mc, ic) = (p.carbody_mass_kg, p.carbody_pitch_inertia_kgm2);
+        let (mb, ib) = (p.bogie_mass_kg, p.bogie_pitch_inertia_kgm2);
+        let (l1, h1, h2) = (p.bogie_half_spacing_m, p.secondary_height_m, p.bogie_secondary_height_m);
+        let s = if b == 0 { 1.0 } else { -1.0 };
+        // Secondary x, eq 3.2/3.6: F_b = 2k_xs(x_c − x_b) + 2c_xs(ẋ_c − ẋ_b).
+        let e = at.pos(XC) - at.pos(xb(b));
+        let ed = at.vel(XC) - at.vel(xb(b));
+        let f = sp.kxs * e + sp.cxs * ed;
+        sink.apply(
+            &[(at.r(XC), -1.0 / mc), (at.r(TC), h1 / ic), (at.r(xb(b)), 1.0 / mb), (at.r(tb(b)), h2 / ib)],
+            f,
+            &[(at.p(XC), sp.kxs), (at.p(xb(b)), -sp.kxs), (at.u(XC), sp.cxs), (at.u(xb(b)), -sp.cxs)],
+        );
+        power.dampers_j += sp.cxs * ed * ed;
+        // Secondary z: R_b = 2k_zs(z_c ± l1θ_c − z_b) + 2c_zs(…).
+        let e = at.pos(ZC) + s * l1 * at.pos(TC) - at.pos(zb(b));
+        let ed = at.vel(ZC) + s * l1 * at.vel(TC) - at.vel(zb(b));
+        let f = sp.kzs * e + sp.czs * ed;
+        sink.apply(
+            &[(at.r(ZC), -1.0 / mc), (at.r(TC), -s * l1 / ic), (at.r(zb(b)), 1.0 / mb)],
+            f,
+            &[
+                (at.p(ZC), sp.kzs),
+                (at.p(TC), sp.kzs * s * l1),
+                (at.p(zb(b)), -sp.kzs),
+                (at.u(ZC), sp.czs),
+                (at.u(TC), sp.czs * s * l1),
+                (at.u(zb(b)), -sp.czs),
+            ],
+        );
+        power.dampers_j += sp.czs * ed * ed;
+    }
+
+    /// Primary suspension between bogie b and its j-th wheelset q, in x (eq 3.10) and z.
+    #[allow(clippy::too_many_arguments)]
+    fn primary_suspension(
+        &self,
+        at: &At,
+        sp: &Springs,
+        b: usize,
+        j: usize,
+        q: usize,
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+    ) {
+        let p = &at.c.p;
+        let (mb, ib, mw, h3) = (p.bogie_mass_kg, p.bogie_pitch_inertia_kgm2, p.wheelset_mass_kg, p.primary_height_m);
+        let lam = p.axle_lever_m(j);
+        // Primary x, eq 3.10: F_ws = 2k_xps(x_b − x_q) + 2c_xps(ẋ_b − ẋ_q); every wheelset's
+        // force acts at h3 on the bogie pitch (physics.md §1).
+        let e = at.pos(xb(b)) - at.pos(xw(q));
+        let ed = at.vel(xb(b)) - at.vel(xw(q));
+        let f = sp.kxp * e + sp.cxp * ed;
+        sink.apply(
+            &[(at.r(xb(b)), -1.0 / mb), (at.r(tb(b)), h3 / ib), (at.r(xw(q)), 1.0 / mw)],
+            f,
+            &[(at.p(xb(b)), sp.kxp), (at.p(xw(q)), -sp.kxp), (at.u(xb(b)), sp.cxp), (at.u(xw(q)), -sp.cxp)],
+        );
+        power.dampers_j += sp.cxp * ed * ed;
+        // Primary z: R_q = 2k_zps(z_b + λθ_b) + 2c_zps(ż_b + λθ̇_b), z_ws = 0.
+        let ez = at.pos(zb(b)) + lam * at.pos(tb(b));
+        let ezd = at.vel(zb(b)) + lam * at.vel(tb(b));
+        let rq = sp.kzp * ez + sp.czp * ezd;
+        let r_partials =
+            [(at.p(zb(b)), sp.kzp), (at.p(tb(b)), sp.kzp * lam), (at.u(zb(b)), sp.czp), (at.u(tb(b)), sp.czp * lam)];
+        sink.apply(&[(at.r(zb(b)), -1.0 / mb), (at.r(tb(b)), -lam / ib)], rq, &r_partials);
+        power.dampers_j += sp.czp * ezd * ezd;
+    }
+
+    /// Wheelset q of vehicle i, eq 3.13/3.14: creep on both wheels (N = N0 + R_q), rolling
+    /// resistance, brake torques on the spin.
+    #[allow(clippy::too_many_arguments)]
+    fn wheelset(
+        &self,
+        at: &At,
+        i: usize,
+        q: usize,
+        t: f64,
+        ctrl_out: &[CtrlOut],
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+        obs: Option<&mut Observation>,
+    ) {
+        let c = at.c;
+        let (mw, iw, r0) = (c.p.wheelset_mass_kg, c.p.wheelset_inertia_kgm2, c.p.wheel_radius_m);
+        let ac = self.axle_contact(t, at.y, c, q);
+        let (v, om) = (ac.v, ac.om);
+        let cf = ac.cf;
+        let creep_partials: [(usize, f64); 7] = std::array::from_fn(|i| (ac.cols[i], ac.d_force[i]));
+        sink.apply(&[(at.r(xw(q)), 2.0 / mw), (at.r(c.om(q)), -2.0 * r0 / iw)], cf.force_n, &creep_partials);
+        // Creep power on translation and spin: 2F(V − r0ω) ≤ 0.
+        power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
+        // Rolling resistance, eq 4.3 / AREMA, once per wheelset (M_rr = 0).
+        let (frr, dfrr) = self.rolling.force(c.w_ws_t, v, self.eps_coulomb);
+        sink.apply(&[(at.r(xw(q)), -1.0 / mw)], frr, &[(at.u(xw(q)), dfrr)]);
+        power.resistance_j += frr * v;
+        let (tdb, tab) = self.brake_torques(at, q, t, (v, om), ctrl_out, sink);
+        power.brakes_j += (tdb + tab) * om;
+        if let Some(o) = obs {
+            o.normalized_creep[i][q] = cf.normalized;
+            o.creepage[i][q] = (v - r0 * om) / v.abs().max(self.v_low());
+            o.axle_load_n[i][q] = ac.n_axle;
+            o.axle_speed_mps[i][q] = v;
+            o.mu[i][q] = ac.mu.mu;
+            o.dynamic_torque_nm[i][q] = tdb;
+            o.air_torque_nm[i][q] = tab;
+            if i == 0 && q == 0 {
+                let b = &self.scenario.braking;
+                match b.motor {
+                    MotorKind::Dc => o.motor_current_a = Some(tdb / b.dc.axle_torque_per_amp()),
+                    MotorKind::Ac => o.excitation_frequency_hz = Some(b.ac.excitation_frequency_hz(tdb, om)),
+                }
+            }
+        }
+    }
+
+    /// Aerodynamic drag on the carbody (eq 3.1, 4.5).
+    fn aero_drag(&self, at: &At, sink: &mut Sink, power: &mut WorkTerms) {
+        let c = at.c;
+        if c.drag > 0.0 {
+            let v = at.vel(XC);
+            sink.apply(
+                &[(at.r(XC), -1.0 / c.p.carbody_mass_kg)],
+                c.drag * v * v.abs(),
+                &[(at.u(XC), 2.0 * c.drag * v.abs())],
+            );
+            power.resistance_j += c.drag * v * v.abs() * v;
+        }
+    }
+
+    /// Grade and curvature (eq 2.22) under each body of the vehicle, at its own position.
+    fn grade_and_curves(&self, at: &At, sink: &mut Sink, power: &mut WorkTerms) {
+        let p = &at.c.p;
+        let mut body = |j: usize, offset: f64, m: f64, sink: &mut Sink| {
+            let (f, df) = self.track.force_at(at.c.x0_m + offset + at.pos(j), m, GRAVITY_MPS2);
+            sink.apply(&[(at.r(j), -1.0 / m)], f, &[(at.p(j), df)]);
+            power.resistance_j += f * at.vel(j);
+        };
+        body(XC, 0.0, p.carbody_mass_kg, sink);
+        body(xb(0), p.bogie_half_spacing_m, p.bogie_mass_kg, sink);
+        body(xb(1), -p.bogie_half_spacing_m, p.bogie_mass_kg, sink);
+        for q in 0..at.c.nws {
+            body(xw(q), p.wheelset_offset_m(q), p.wheelset_mass_kg, sink);
+        }
+    }
+
+    /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8), pitching both at h4.
+    fn coupler_to_next(
+        &self,
+        at: &At,
+        i: usize,
+        t: f64,
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+        obs: Option<&mut Observation>,
+    ) {
+        let p = &at.c.p;
+        let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
+        let d = at.pos(XC) - next.pos(XC);
+        let dd = at.vel(XC) - next.vel(XC);
+        let mut cp = self.coupler.force(d, dd);
+        let fc = self.dist(Target::CouplerStiffnessAndDamping, t);
+        if fc != 1.0 {
+            // Stiffness and damping scale together, so the force and its partials do.
+            cp.force_n *= fc;
+            cp.d_disp *= fc;
+            cp.d_rate *= fc;
+            cp.damper_power_w *= fc;
+            cp.elastic_energy_j *= fc;
+        }
+        let dp = &next.c.p;
+        sink.apply(
+            &[
+                (at.r(XC), -1.0 / p.carbody_mass_kg),
+                (at.r(TC), p.coupler_height_m / p.carbody_pitch_inertia_kgm2),
+                (next.r(XC), 1.0 / dp.carbody_mass_kg),
+                (next.r(TC), -dp.coupler_height_m / dp.carbody_pitch_inertia_kgm2),
+            ],
+            cp.force_n,
+            &[(at.p(XC), cp.d_disp), (next.p(XC), -cp.d_disp), (at.u(XC), cp.d_rate), (next.u(XC), -cp.d_rate)],
+        );
+        power.dampers_j += cp.damper_power_w;
+        if let Some(o) = obs {
+            o.coupler_force_n[i] = cp.force_n;
+        }
+    }
+}

@@ -1,0 +1,208 @@
+//! The model as the solver ([`System`]) and the predictor ([`TrainModel`]) see it.
+
+use super::super::forces::Sink;
+use super::super::{Observation, TrainModel, WorkTerms};
+use super::{estimator, tb, xb, xw, zb, FullModel, Law, AUDIT, TC, WHEEL_VELOCITY_ATOL, XC, ZC};
+use crate::engine::adhesion::{Adhesion, Interpolation};
+use crate::engine::scenario::Control;
+use crate::engine::solver::{Jacobian, System};
+
+impl System for FullModel {
+    fn n_pos(&self) -> usize {
+        self.n_pos
+    }
+    fn n(&self) -> usize {
+        self.n
+    }
+    fn rate_index(&self) -> &[usize] {
+        &self.rate
+    }
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        dudt.iter_mut().for_each(|v| *v = 0.0);
+        let mut sink = Sink { dudt, jac };
+        self.evaluate(t, y, &mut sink, None);
+    }
+    fn elimination_order(&self) -> Vec<usize> {
+        let mut order = Vec::with_capacity(self.n - self.n_pos);
+        for (i, c) in self.cars.iter().enumerate() {
+            for q in 0..c.nws {
+                order.push(c.u_off + xw(q));
+                order.push(c.u_off + c.om(q));
+            }
+            let nu = self.law.as_ref().map(|l| l.sizes().1).unwrap_or(0);
+            for k in self.ctrls.iter().filter(|k| k.car == i) {
+                order.extend(k.u_off..k.u_off + nu);
+            }
+            for b in 0..2 {
+                order.extend([c.u_off + xb(b), c.u_off + zb(b), c.u_off + tb(b)]);
+            }
+        }
+        for c in &self.cars {
+            order.extend([c.u_off + XC, c.u_off + ZC, c.u_off + TC]);
+        }
+        if let Some(a) = self.audit_off {
+            order.extend(a..a + AUDIT);
+        }
+        order
+    }
+    fn atol(&self) -> Vec<f64> {
+        let s = self.scenario.model.rtol / 1e-6;
+        let mut a = vec![0.0; self.n];
+        let np = self.n_pos;
+        for c in &self.cars {
+            for j in 0..c.np() {
+                // Absolute tolerances at rtol 1e-6, scaled with rtol. The carbody's x and ẋ
+                // carry the stopping distance; bogies and wheelsets ride on suspensions whose
+                // fast, well-damped motion matters to the distance only through its mean, and
+                // vertical and pitch states only through the axle loads (1e-6 m on a primary
+                // spring is 120 N of a 320 kN axle load).
+                let (pa, va) = match j {
+                    XC => (1e-4, 1e-5),
+                    3 | 6 => (1e-4, 1e-4),
+                    ZC | 4 | 7 => (1e-6, 1e-5),
+                    TC | 5 | 8 => (1e-6, 1e-5),
+                    _ => (1e-4, WHEEL_VELOCITY_ATOL),
+                };
+                a[c.p_off + j] = pa * s;
+                a[np + c.u_off + j] = va * s;
+            }
+            for q in 0..c.nws {
+                a[np + c.u_off + c.om(q)] = WHEEL_VELOCITY_ATOL / c.p.wheel_radius_m * s;
+            }
+        }
+        for k in &self.ctrls {
+            match &self.law {
+                Some(Law::Mrac(_)) => {
+                    for j in 0..3 {
+                        a[k.p_off + j] = 1e-5 * s;
+                    }
+                    for j in 0..3 {
+                        a[np + k.u_off + j] = 1e-4 * s;
+                    }
+                    // φ₁, φ₂ matter only through u = φ₁r − φ₂y_p: 1e-3 is 0.1 % of the command.
+                    for j in 3..5 {
+                        a[np + k.u_off + j] = 1e-3 * s;
+                    }
+                    if self.estimates_slope() {
+                        // Filtered creep torque (N·m), creepage (about 1e-3), load (N), the mean
+                        // square creepage rate and σ (about 50; 1e-3 of σ is 1e-5 of y_p at the
+                        // target).
+                        use estimator::var::*;
+                        let e = np + k.u_off + 5;
+                        let states = [
+                            (C1, 1.0),
+                            (C2, 1.0),
+                            (X1, 1e-8),
+                            (X2, 1e-8),
+                            (N1, 1.0),
+                            (N2, 1.0),
+                            (R, 1e-6),
+                            (SIGMA, 1e-2),
+                        ];
+                        for (j, tol) in states {
+                            a[e + j] = tol * s;
+                        }
+                    }
+                }
+                Some(Law::Pid(_)) => {
+                    // ∫e (s) and the filtered y_p (-).
+                    a[np + k.u_off] = 1e-5 * s;
+                    a[np + k.u_off + 1] = 1e-4 * s;
+                }
+                None => {}
+            }
+        }
+        if let Some(o) = self.audit_off {
+            for i in 0..AUDIT {
+                a[np + o + i] = 1.0 * s;
+            }
+        }
+        a
+    }
+    fn time_breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+    fn next_state_event(&self, t: f64, y: &[f64], dydt: &[f64], h: f64) -> Option<f64> {
+        self.next_mu_step(t, y, dydt, h)
+    }
+
+    fn snap_to_event(&self, y: &mut [f64]) {
+        self.snap_to_mu_step(y)
+    }
+
+    fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
+        let app = self.scenario.braking.application;
+        let ramp = (t1 > app.delay_s && t0 < app.delay_s + app.ramp_s)
+            || matches!(self.scenario.braking.control, Control::TorqueRamp { .. });
+        let table = matches!(&self.adhesion, Adhesion::ByTime(tb) if tb.interpolation == Interpolation::Linear);
+        ramp || table
+    }
+}
+
+impl TrainModel for FullModel {
+    fn initial_state(&self) -> Vec<f64> {
+        let v0 = self.scenario.initial_speed_mps;
+        let mut y = vec![0.0; self.n];
+        let np = self.n_pos;
+        for c in &self.cars {
+            let base = np + c.u_off;
+            y[base + XC] = v0;
+            for b in 0..2 {
+                y[base + xb(b)] = v0;
+            }
+            for q in 0..c.nws {
+                y[base + xw(q)] = v0;
+                y[base + c.om(q)] = v0 / c.p.wheel_radius_m;
+            }
+        }
+        if let Some(Law::Mrac(m)) = &self.law {
+            for k in &self.ctrls {
+                y[np + k.u_off + 3] = m.initial_phi1;
+                y[np + k.u_off + 4] = m.initial_phi2;
+                if let (Some(curve), true) = (&self.curve, self.estimates_slope()) {
+                    // No torque, no creep, the wheel rolling at the train's speed, and the
+                    // slope of the linear creep region: the table's first row.
+                    use estimator::var::*;
+                    let r0 = self.cars[k.car].p.wheel_radius_m;
+                    let e = np + k.u_off + 5;
+                    y[e + N1] = self.cars[k.car].n0_n;
+                    y[e + N2] = y[e + N1];
+                    y[e + SIGMA] = 1.0 / (r0 * curve.first_ratio_per_m());
+                }
+            }
+        }
+        y
+    }
+
+    fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
+        if o.normalized_creep.len() != self.cars.len() {
+            *o = Observation::for_consist(&self.axle_counts());
+        }
+        let mut scratch = vec![0.0; self.n - self.n_pos];
+        let mut sink = Sink { dudt: &mut scratch, jac: None };
+        self.evaluate(t, y, &mut sink, Some(o));
+        o.front_position_m = y[self.front_position_index()];
+        o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
+        o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
+        let (ke, pe) = self.energies(y);
+        o.kinetic_energy_j = ke;
+        o.elastic_energy_j = pe;
+        if let Some(a) = self.audit_off {
+            let b = self.n_pos + a;
+            o.work_j =
+                Some(WorkTerms { brakes_j: y[b], resistance_j: y[b + 1], creep_j: y[b + 2], dampers_j: y[b + 3] });
+        }
+    }
+
+    fn momentum_weights(&self) -> &[(usize, f64)] {
+        &self.momentum
+    }
+
+    fn front_position_index(&self) -> usize {
+        self.cars[0].p_off + XC
+    }
+
+    fn axle_counts(&self) -> Vec<usize> {
+        self.cars.iter().map(|c| c.nws).collect()
+    }
+}
