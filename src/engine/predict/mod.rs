@@ -1,0 +1,131 @@
+//! Runs a scenario to standstill and turns the trajectory into a [`Prediction`].
+
+mod observer;
+mod record;
+
+use super::model::full::FullModel;
+use super::model::reduced::ReducedModel;
+use super::model::{Observation, TrainModel};
+use super::prediction::{NotStoppedReason, Prediction};
+use super::scenario::{Fidelity, Scenario, SolverKind};
+use super::solver::{explicit, rosenbrock, Flow, Settings, SolveError, Stats, StepView};
+use observer::Observer;
+use record::Recorder;
+use std::time::{Duration, Instant};
+
+/// Coupler force limit (kN). Ch. 5.3.3 (its "24.7 kips" is a slip for 247 kips).
+pub const COUPLER_LIMIT_KN: f64 = 1100.0;
+/// An axle at `F_cr/(μN)` at or above this counts as at the adhesion limit.
+pub const ADHESION_LIMIT: f64 = 0.999;
+/// Time at the adhesion limit beyond which the axle counts as locked (s), api.md.
+pub const LOCKUP_DWELL_S: f64 = 0.25;
+/// Creep statistics (peaks, creepage, time at the limit, lock-up) are taken while the axle
+/// moves faster than this (m/s, 0.5 km/h). Slower, the train is coming to rest: a wheel held
+/// by its brake stops turning a moment before the suspension has settled, which is no slide.
+pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
+
+/// Wall-time allowance for one simulation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Budget {
+    /// Give up with [`EngineError::Budget`] after this instant.
+    pub deadline: Option<Instant>,
+}
+
+impl Budget {
+    /// No limit.
+    pub fn unlimited() -> Self {
+        Self { deadline: None }
+    }
+    /// A limit from now.
+    pub fn from_now(d: Duration) -> Self {
+        Self { deadline: Some(Instant::now() + d) }
+    }
+}
+
+/// Why a prediction could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EngineError {
+    /// The wall-time budget ran out before the train stopped.
+    #[error("simulation exceeded its wall-time budget ({steps} steps, {simulated_s:.2} s simulated)")]
+    Budget {
+        /// Steps taken.
+        steps: usize,
+        /// Simulated time reached (s).
+        simulated_s: f64,
+    },
+    /// The integrator failed; a model or numerics defect, not the caller's.
+    #[error("integration failed: {0}")]
+    Solver(String),
+}
+
+impl From<SolveError> for EngineError {
+    fn from(e: SolveError) -> Self {
+        match e {
+            SolveError::Budget { steps, t_s } => EngineError::Budget { steps, simulated_s: t_s },
+            other => EngineError::Solver(other.to_string()),
+        }
+    }
+}
+
+/// Simulates a scenario to standstill (or a cap) and reports the prediction.
+pub fn predict(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
+    match s.model.fidelity {
+        Fidelity::Full => run(&FullModel::new(s), s, budget),
+        Fidelity::Reduced => run(&ReducedModel::new(s), s, budget),
+    }
+}
+
+fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
+    let started = Instant::now();
+    let y0 = model.initial_state();
+    let n = y0.len();
+    let mut f0 = vec![0.0; n];
+    model.rhs(0.0, &y0, &mut f0);
+    let first = model.observe(0.0, &y0, &f0);
+    let mut observer = Observer {
+        model,
+        s,
+        rec: Recorder::new(s, &model.axle_counts(), first),
+        weights: model.momentum_weights().to_vec(),
+        front: model.front_position_index(),
+        steepest_fall: s.track.steepest_fall_permille(),
+        obs: Observation::default(),
+        ybuf: vec![0.0; n],
+        fbuf: vec![0.0; n],
+        sample: Observation::default(),
+    };
+    let (stats, method) = integrate(model, s, budget, &y0, &mut |v: &mut StepView| observer.step(v))?;
+    let mut rec = observer.rec;
+    if rec.stop.is_none() && rec.not_stopped.is_none() {
+        let falling = rec.last.energy.is_some() && rec.last.accel_mps2 >= 0.0 && observer.steepest_fall < 0.0;
+        rec.not_stopped =
+            Some(if falling { NotStoppedReason::GradientBeyondBrakes } else { NotStoppedReason::TimeCap });
+    }
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(rec.into_prediction(s, stats, method, n, wall_ms))
+}
+
+/// Runs the scenario's integrator with the observer; returns its statistics and name.
+fn integrate(
+    model: &dyn TrainModel,
+    s: &Scenario,
+    budget: &Budget,
+    y0: &[f64],
+    observer: &mut dyn FnMut(&mut StepView) -> Flow,
+) -> Result<(Stats, &'static str), EngineError> {
+    let settings = |h_max: f64, max_steps: usize| Settings {
+        rtol: s.model.rtol,
+        t_end: s.model.max_time_s,
+        h_max,
+        max_steps,
+        deadline: budget.deadline,
+    };
+    Ok(match s.model.solver {
+        SolverKind::Implicit => {
+            (rosenbrock::integrate(model, 0.0, y0, &settings(2.0, 2_000_000), observer)?, "rosenbrock23")
+        }
+        SolverKind::ExplicitReference => {
+            (explicit::integrate(model, 0.0, y0, &settings(1e-3, 200_000_000), observer)?, "dopri5")
+        }
+    })
+}
