@@ -1,51 +1,7 @@
 //! Adhesion coefficient μ at the wheel–rail contact (physics.md §3): an input, constant or a
 //! table against time, distance or speed, or the Curtius–Kniffler curve.
 
-/// How a table is read between its rows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Interpolation {
-    /// Piecewise linear between rows; constant beyond the ends.
-    Linear,
-    /// Each row's value holds until the next row (the dissertation's cases step).
-    Step,
-}
-
-/// A validated table: at least one row, strictly increasing abscissae, μ in (0, 1].
-#[derive(Clone, Debug, PartialEq)]
-pub struct Table {
-    /// Rows (abscissa, μ), abscissae strictly increasing.
-    pub rows: Vec<(f64, f64)>,
-    /// Linear or step.
-    pub interpolation: Interpolation,
-}
-
-impl Table {
-    /// Value at `x`, with its slope dμ/dx (zero for steps).
-    pub fn eval(&self, x: f64) -> (f64, f64) {
-        let r = &self.rows;
-        let i = r.partition_point(|p| p.0 <= x);
-        if i == 0 {
-            return (r[0].1, 0.0);
-        }
-        if i == r.len() {
-            return (r[r.len() - 1].1, 0.0);
-        }
-        let (x0, y0) = r[i - 1];
-        match self.interpolation {
-            Interpolation::Step => (y0, 0.0),
-            Interpolation::Linear => {
-                let (x1, y1) = r[i];
-                let s = (y1 - y0) / (x1 - x0);
-                (y0 + s * (x - x0), s)
-            }
-        }
-    }
-
-    /// Abscissae where the table's value or slope jumps.
-    pub fn breakpoints(&self) -> impl Iterator<Item = f64> + '_ {
-        self.rows.iter().map(|r| r.0)
-    }
-}
+pub use super::table::{Interpolation, Table};
 
 /// The adhesion model of one prediction.
 #[derive(Clone, Debug, PartialEq)]
@@ -112,18 +68,6 @@ impl Adhesion {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn step_and_linear_tables() {
-        let rows = vec![(0.0, 0.3), (7.0, 0.12), (14.0, 0.22)];
-        let s = Table { rows: rows.clone(), interpolation: Interpolation::Step };
-        assert_eq!(s.eval(6.999).0, 0.3);
-        assert_eq!(s.eval(7.0).0, 0.12);
-        assert_eq!(s.eval(100.0).0, 0.22);
-        let l = Table { rows, interpolation: Interpolation::Linear };
-        assert!((l.eval(3.5).0 - 0.21).abs() < 1e-12);
-        assert_eq!(l.eval(-1.0).0, 0.3);
-    }
 
     #[test]
     fn curtius_kniffler_at_rest_and_speed() {

@@ -27,6 +27,7 @@ pub mod resistance;
 pub mod scenario;
 pub mod smooth;
 pub mod solver;
+pub mod table;
 pub mod track;
 pub mod vehicle;
 

@@ -1,5 +1,7 @@
 //! Track profile: gradient and curvature against position (physics.md §4).
 
+use super::table::{eval_rows, Interpolation};
+
 /// A curved stretch of track.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
@@ -26,21 +28,7 @@ pub const CURVE_RESISTANCE_N_PER_TONNE_M: f64 = 6116.0;
 impl Track {
     /// Gradient at a position (‰) and its slope (‰/m).
     pub fn gradient_at(&self, x: f64) -> (f64, f64) {
-        let r = &self.gradient_permille;
-        if r.is_empty() {
-            return (0.0, 0.0);
-        }
-        let i = r.partition_point(|p| p.0 <= x);
-        if i == 0 {
-            return (r[0].1, 0.0);
-        }
-        if i == r.len() {
-            return (r[r.len() - 1].1, 0.0);
-        }
-        let (x0, y0) = r[i - 1];
-        let (x1, y1) = r[i];
-        let s = (y1 - y0) / (x1 - x0);
-        (y0 + s * (x - x0), s)
+        eval_rows(&self.gradient_permille, Interpolation::Linear, x)
     }
 
     /// Resisting force along the track from grade and curvature on a body of `mass_kg` at `x`

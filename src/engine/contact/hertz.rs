@@ -1,6 +1,6 @@
 //! Hertz contact ellipse (eq 2.2–2.7, Table 2.1).
 
-use super::interp;
+use crate::engine::table::linear_value as interp;
 
 /// Table 2.1: Hertz coefficients m and n against θ (degrees).
 const HERTZ_M_N: [(f64, f64, f64); 23] = [

@@ -1,7 +1,8 @@
 //! Kalker's empirical creep force reduced to the longitudinal direction (eq 2.10–2.12,
 //! Table 2.3), with the lock-up criterion of eq 2.13.
 
-use super::{interp, Ellipse};
+use super::Ellipse;
+use crate::engine::table::linear_value as interp;
 
 /// Table 2.3: Kalker's normalized longitudinal coefficient φ against the ellipse ratio, for
 /// σ = ν = 1/4 and 1/2. Ratio g = a/b ≤ 1 in the upper half, b/a ≤ 1 in the lower half; the

@@ -2,6 +2,7 @@
 //! freedom-per-vehicle reduction for long consists ([`reduced`]). Both implement
 //! [`crate::engine::solver::System`] and report the same [`Observation`].
 
+pub mod environment;
 pub mod forces;
 pub mod full;
 pub mod reduced;

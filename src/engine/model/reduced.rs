@@ -5,6 +5,7 @@
 //! torque, `2|F_cr|·r0 = τ`, up to the adhesion limit μN where the wheel slides. Couplers,
 //! resistances, brakes and μ follow the same laws as the full model.
 
+use super::environment::Environment;
 use super::forces::Sink;
 use super::{ControllerObservation, Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
@@ -13,14 +14,12 @@ use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::Measurement;
 use crate::engine::control::MracParams;
-use crate::engine::coupler::CouplerParams;
 use crate::engine::disturbance::{self, Target};
-use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::smooth::{smax, smin, CORNER};
 use crate::engine::solver::{Jacobian, System};
-use crate::engine::track::Track;
+use crate::engine::table::Table;
 use crate::engine::vehicle::{VehicleKind, VehicleParams};
 
 /// The reduced model of a scenario: y = [x_1..x_n, y_m of each locomotive | v_1..v_n,
@@ -40,16 +39,10 @@ pub struct ReducedModel {
     w_ws_t: Vec<f64>,
     drag: Vec<f64>,
     rate: Vec<usize>,
-    adhesion: Adhesion,
-    track: Track,
-    level: bool,
-    coupler: CouplerParams,
-    rolling: RollingResistance,
-    ellipse: Ellipse,
+    /// Adhesion, track, couplers, resistance, contact: what the full model reads too.
+    env: Environment,
     scenario: Scenario,
-    eps: f64,
     momentum: Vec<(usize, f64)>,
-    breakpoints: Vec<f64>,
 }
 
 impl ReducedModel {
@@ -82,7 +75,7 @@ impl ReducedModel {
             Control::Pid(p) => p.measurement,
             _ => Measurement::Ideal,
         };
-        let ellipse = s.model.contact.ellipse();
+        let env = Environment::new(s);
         let curve = measurement.uses_curve().then(CalibrationCurve::shipped);
         let reading = s
             .vehicles
@@ -90,14 +83,11 @@ impl ReducedModel {
             .zip(&ctrl_of)
             .map(|(v, k)| match (k, &curve) {
                 (Some(_), Some(c)) => {
-                    Some(Reading::new(c, &ellipse, v.static_axle_load_n(GRAVITY_MPS2), v.wheel_radius_m))
+                    Some(Reading::new(c, &env.ellipse, v.static_axle_load_n(GRAVITY_MPS2), v.wheel_radius_m))
                 }
                 _ => None,
             })
             .collect();
-        let mut breakpoints = s.braking.application.breakpoints().to_vec();
-        breakpoints.extend(s.adhesion.time_breakpoints());
-        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
         Self {
             ctrl_of,
             n_ctrl,
@@ -107,29 +97,12 @@ impl ReducedModel {
             x0: s.vehicle_centres_m(),
             m_eff: s.vehicles.iter().map(|v| v.effective_mass_kg()).collect(),
             n0: s.vehicles.iter().map(|v| v.static_axle_load_n(GRAVITY_MPS2)).collect(),
-            w_ws_t: s.vehicles.iter().map(|v| v.total_mass_kg() / 1000.0 / v.axles() as f64).collect(),
-            drag: s
-                .vehicles
-                .iter()
-                .map(|v| {
-                    if s.model.aero_drag {
-                        s.model.resistance.drag_coefficient_ns2_per_m2(v.drag_coefficient, v.frontal_area_m2)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
+            w_ws_t: s.vehicles.iter().map(Environment::wheelset_mass_t).collect(),
+            drag: s.vehicles.iter().map(|v| Environment::drag_ns2_per_m2(s, v)).collect(),
             rate: (0..np).collect(),
-            adhesion: s.adhesion.clone(),
-            track: s.track.clone(),
-            level: s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty(),
-            coupler: s.model.coupler,
-            rolling: s.model.resistance.rolling(),
-            ellipse,
+            env,
             scenario: s.clone(),
-            eps: s.model.low_speed_mps / 10.0,
             momentum: s.vehicles.iter().enumerate().map(|(i, v)| (np + i, v.total_mass_kg() / total)).collect(),
-            breakpoints,
         }
     }
 
@@ -150,8 +123,8 @@ impl ReducedModel {
         match &self.scenario.braking.air_brake {
             Some(ab) => {
                 let (a, d) = ab.schedule(v);
-                let th = (v / self.eps).tanh();
-                (a * th, d * th + a * (1.0 - th * th) / self.eps)
+                let th = (v / self.env.eps_coulomb_mps).tanh();
+                (a * th, d * th + a * (1.0 - th * th) / self.env.eps_coulomb_mps)
             }
             None => (0.0, 0.0),
         }
@@ -167,7 +140,7 @@ impl ReducedModel {
             let m = self.m_eff[i];
             let r0 = p.wheel_radius_m;
             let nax = p.axles();
-            let ad = self.adhesion.at(t, self.x0[i] + x, v);
+            let ad = self.env.adhesion.at(t, self.x0[i] + x, v);
             // Of the chapter-6 disturbances the reduced model has counterparts for the normal
             // load (the adhesion cap), the braking torque and the couplers; creepage and primary
             // suspension have no state here.
@@ -225,7 +198,7 @@ impl ReducedModel {
                 let sg = demand.signum();
                 (cap * sg, f_n * self.n0[i] * ad.d_speed * sg, f_n * self.n0[i] * ad.d_position * sg, 0.0)
             };
-            let (frr, dfrr) = self.rolling.force(self.w_ws_t[i], v, self.eps);
+            let (frr, dfrr) = self.env.rolling.force(self.w_ws_t[i], v, self.env.eps_coulomb_mps);
             let fd = self.drag[i] * v * v.abs();
             let dfd = 2.0 * self.drag[i] * v.abs();
             let k = nax as f64;
@@ -235,12 +208,12 @@ impl ReducedModel {
                 k * (f_axle + frr) + fd,
                 &[(np + i, k * (df_v + dfrr) + dfd), (i, k * df_x), (ym_col, k * df_ym)],
             );
-            if !self.level {
-                let (f, df) = self.track.force_at(self.x0[i] + x, p.total_mass_kg(), GRAVITY_MPS2);
+            if !self.env.level {
+                let (f, df) = self.env.track.force_at(self.x0[i] + x, p.total_mass_kg(), GRAVITY_MPS2);
                 sink.apply(&[(i, -1.0 / m)], f, &[(i, df)]);
             }
             if i + 1 < n {
-                let mut cp = self.coupler.force(x - y[i + 1], v - y[np + i + 1]);
+                let mut cp = self.env.coupler.force(x - y[i + 1], v - y[np + i + 1]);
                 let fc = disturbance::factor(ds, Target::CouplerStiffnessAndDamping, t);
                 cp.force_n *= fc;
                 cp.d_disp *= fc;
@@ -311,7 +284,7 @@ impl ReducedModel {
         }
         let tau = tau_for(fnorm);
         let c = wheel_load.max(1.0).cbrt();
-        let k = self.ellipse.creep_stiffness_per_load23 * c * c;
+        let k = self.env.ellipse.creep_stiffness_per_load23 * c * c;
         tau * mu * wheel_load / k
     }
 }
@@ -323,8 +296,8 @@ struct Reading {
     curve: CalibrationCurve,
     /// N/S_T at τ = 0 (1/m); at τ it is this × f'(0)/f'(τ).
     ratio0: f64,
-    /// (reading, true) pairs, both increasing, from (0, 0).
-    pairs: Vec<(f64, f64)>,
+    /// (reading, true) pairs, both increasing, from (0, 0), read linearly.
+    pairs: Table,
 }
 
 impl Reading {
@@ -336,7 +309,7 @@ impl Reading {
         let k = ellipse.creep_stiffness_per_load23 * nw.cbrt() * nw.cbrt();
         // N/S_T = N/(2·r0·k·f'(τ)) for the two wheels; f'(0) = 3π/4.
         let ratio0 = nw / (r0 * k * 0.75 * std::f64::consts::PI);
-        let mut r = Self { curve: curve.clone(), ratio0, pairs: vec![(0.0, 0.0)] };
+        let mut r = Self { curve: curve.clone(), ratio0, pairs: Table::linear(vec![(0.0, 0.0)]) };
         // Below the table's first row the reading holds that row's value: the last true value
         // that reads it joins the origin linearly.
         let first = curve.rows().next().map_or(0.0, |p| p.1);
@@ -347,11 +320,12 @@ impl Reading {
             if m <= first {
                 last_flat = y;
             } else {
-                if r.pairs.len() == 1 {
-                    r.pairs.push((first, last_flat));
+                let pairs = &mut r.pairs.rows;
+                if pairs.len() == 1 {
+                    pairs.push((first, last_flat));
                 }
-                if m > r.pairs.last().map_or(0.0, |p| p.0) {
-                    r.pairs.push((m, y));
+                if m > pairs.last().map_or(0.0, |p| p.0) {
+                    pairs.push((m, y));
                 }
             }
         }
@@ -368,15 +342,14 @@ impl Reading {
 
     /// The true F_cr/(μN) that reads `m`, and its slope.
     fn true_at(&self, m: f64) -> (f64, f64) {
-        let p = &self.pairs;
-        let last = p[p.len() - 1];
-        if m >= last.0 {
-            return (last.1, 0.0);
+        let p = &self.pairs.rows;
+        if m < p[0].0 {
+            // The first piece extends below the origin: y_m may undershoot zero by round-off.
+            let (a, b) = (p[0], p[1]);
+            let s = (b.1 - a.1) / (b.0 - a.0);
+            return (a.1 + s * (m - a.0), s);
         }
-        let i = p.partition_point(|q| q.0 <= m).max(1) - 1;
-        let (a, b) = (p[i], p[i + 1]);
-        let s = (b.1 - a.1) / (b.0 - a.0);
-        (a.1 + s * (m - a.0), s)
+        self.pairs.eval(m)
     }
 }
 
@@ -435,12 +408,12 @@ impl System for ReducedModel {
             .collect()
     }
     fn time_breakpoints(&self) -> Vec<f64> {
-        self.breakpoints.clone()
+        self.env.breakpoints.clone()
     }
     fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
         let app = self.scenario.braking.application;
         t1 > app.delay_s && t0 < app.delay_s + app.ramp_s
-            || matches!(&self.adhesion, Adhesion::ByTime(_))
+            || matches!(&self.env.adhesion, Adhesion::ByTime(_))
             || matches!(self.scenario.braking.control, Control::TorqueRamp { .. })
     }
 }

@@ -28,8 +28,8 @@ impl FullModel {
             None => (0.0, 0.0, 0.0),
             Some(ab) => {
                 let (tq, dtq) = ab.schedule(v);
-                let th = (omega * r0 / self.eps_coulomb).tanh();
-                (tq * th, tq * (1.0 - th * th) * r0 / self.eps_coulomb, dtq * th)
+                let th = (omega * r0 / self.env.eps_coulomb_mps).tanh();
+                (tq * th, tq * (1.0 - th * th) * r0 / self.env.eps_coulomb_mps, dtq * th)
             }
         }
     }
@@ -61,12 +61,12 @@ impl FullModel {
         let tdb = match (p.kind, c.ctrl[q], self.scenario.braking.control.notch_fraction()) {
             (VehicleKind::Locomotive, None, None) if ramp.is_some() => {
                 // Signed to oppose rotation, smoothly through standstill like the air brake.
-                let th = (om * r0 / self.eps_coulomb).tanh();
+                let th = (om * r0 / self.env.eps_coulomb_mps).tanh();
                 let tq = ramp.unwrap_or(0.0);
                 sink.apply(
                     &[(omr, -1.0 / iw)],
                     tq * th + tab,
-                    &[(om_col, tq * (1.0 - th * th) * r0 / self.eps_coulomb + dtab_w), (at.u(xw(q)), dtab_v)],
+                    &[(om_col, tq * (1.0 - th * th) * r0 / self.env.eps_coulomb_mps + dtab_w), (at.u(xw(q)), dtab_v)],
                 );
                 tq * th
             }

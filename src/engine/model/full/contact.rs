@@ -29,12 +29,12 @@ impl FullModel {
         let n_axle = c.n0_n + rq;
         let (v, om) = (y[cols[0]], y[cols[1]]);
         let track_x = c.x0_m + p.wheelset_offset_m(q) + y[cols[2]];
-        let mu = self.adhesion.at(t, track_x, v);
+        let mu = self.env.adhesion.at(t, track_x, v);
         // Chapter-6 disturbances of what the contact sees: creepage and normal load.
         let (fx, fn_) = (self.dist(Target::LongitudinalCreepage, t), self.dist(Target::NormalLoad, t));
         let (xi, dxi_v, dxi_w) = self.creepage(v, om, p.wheel_radius_m);
         let (xi, dxi_v, dxi_w) = (fx * xi, fx * dxi_v, fx * dxi_w);
-        let cf = creep_force(&self.ellipse, xi, 0.5 * fn_ * n_axle, mu.mu);
+        let cf = creep_force(&self.env.ellipse, xi, 0.5 * fn_ * n_axle, mu.mu);
         let dr = [fn_ * kzp, fn_ * kzp * lam, fn_ * czp, fn_ * czp * lam];
         let (fl, nl) = (0.5 * cf.d_force_d_load, 0.5 * cf.d_norm_d_load);
         let d_force = [

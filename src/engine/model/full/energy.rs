@@ -32,7 +32,7 @@ impl FullModel {
             }
             if i + 1 < self.cars.len() {
                 let d = &self.cars[i + 1];
-                pe += self.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
+                pe += self.env.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
             }
         }
         (ke, pe)

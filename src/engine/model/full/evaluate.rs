@@ -87,7 +87,7 @@ impl FullModel {
                 }
             }
             self.aero_drag(&at, sink, &mut power);
-            if !self.level {
+            if !self.env.level {
                 self.grade_and_curves(&at, sink, &mut power);
             }
             if i + 1 < self.cars.len() {
@@ -198,7 +198,7 @@ impl FullModel {
         // Creep power on translation and spin: 2F(V − r0ω) ≤ 0.
         power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
         // Rolling resistance, eq 4.3 / AREMA, once per wheelset (M_rr = 0).
-        let (frr, dfrr) = self.rolling.force(c.w_ws_t, v, self.eps_coulomb);
+        let (frr, dfrr) = self.env.rolling.force(c.w_ws_t, v, self.env.eps_coulomb_mps);
         sink.apply(&[(at.r(xw(q)), -1.0 / mw)], frr, &[(at.u(xw(q)), dfrr)]);
         power.resistance_j += frr * v;
         let (tdb, tab) = self.brake_torques(at, q, t, (v, om), ctrl_out, sink);
@@ -239,7 +239,7 @@ impl FullModel {
     fn grade_and_curves(&self, at: &At, sink: &mut Sink, power: &mut WorkTerms) {
         let p = &at.c.p;
         let mut body = |j: usize, offset: f64, m: f64, sink: &mut Sink| {
-            let (f, df) = self.track.force_at(at.c.x0_m + offset + at.pos(j), m, GRAVITY_MPS2);
+            let (f, df) = self.env.track.force_at(at.c.x0_m + offset + at.pos(j), m, GRAVITY_MPS2);
             sink.apply(&[(at.r(j), -1.0 / m)], f, &[(at.p(j), df)]);
             power.resistance_j += f * at.vel(j);
         };
@@ -265,7 +265,7 @@ impl FullModel {
         let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
         let d = at.pos(XC) - next.pos(XC);
         let dd = at.vel(XC) - next.vel(XC);
-        let mut cp = self.coupler.force(d, dd);
+        let mut cp = self.env.coupler.force(d, dd);
         let fc = self.dist(Target::CouplerStiffnessAndDamping, t);
         if fc != 1.0 {
             // Stiffness and damping scale together, so the force and its partials do.

@@ -24,7 +24,7 @@ impl FullModel {
     }
 
     fn distance_table(&self) -> Option<&Table> {
-        match &self.adhesion {
+        match &self.env.adhesion {
             Adhesion::ByDistance(t) => Some(t),
             _ => None,
         }

@@ -2,6 +2,7 @@
 //! block placed by [`Car::p_off`] and [`Car::u_off`], then the controllers, then the energy
 //! audit; and every constant a run needs fixed once.
 
+use super::super::environment::Environment;
 use super::{xb, xw, Car, Ctrl, FullModel, Law, AUDIT, XC};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::{Arrangement, MracParams, PidParams};
@@ -23,12 +24,8 @@ impl FullModel {
                 u_off,
                 x0_m: x0,
                 n0_n: v.static_axle_load_n(GRAVITY_MPS2),
-                w_ws_t: v.total_mass_kg() / 1000.0 / nws as f64,
-                drag: if s.model.aero_drag {
-                    s.model.resistance.drag_coefficient_ns2_per_m2(v.drag_coefficient, v.frontal_area_m2)
-                } else {
-                    0.0
-                },
+                w_ws_t: Environment::wheelset_mass_t(v),
+                drag: Environment::drag_ns2_per_m2(s, v),
                 ctrl: vec![None; nws],
             };
             p_off += 9 + nws;
@@ -96,10 +93,6 @@ impl FullModel {
                 momentum.push((base + xw(q), c.p.wheelset_mass_kg / total));
             }
         }
-        let mut breakpoints: Vec<f64> = s.braking.application.breakpoints().to_vec();
-        breakpoints.extend(s.adhesion.time_breakpoints());
-        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
-        let level = s.track.gradient_permille.iter().all(|r| r.1 == 0.0) && s.track.curves.is_empty();
         Self {
             cars,
             ctrls,
@@ -108,7 +101,6 @@ impl FullModel {
             n: n_pos + n_u,
             rate,
             audit_off,
-            ellipse: s.model.contact.ellipse(),
             curve: match &s.braking.control {
                 Control::Mrac(MracParams { measurement, .. }) | Control::Pid(PidParams { measurement, .. })
                     if measurement.uses_curve() =>
@@ -117,15 +109,9 @@ impl FullModel {
                 }
                 _ => None,
             },
-            adhesion: s.adhesion.clone(),
-            track: s.track.clone(),
-            level,
-            coupler: s.model.coupler,
-            rolling: s.model.resistance.rolling(),
+            env: Environment::new(s),
             scenario: s.clone(),
-            eps_coulomb: s.model.low_speed_mps / 10.0,
             momentum,
-            breakpoints,
         }
     }
 }

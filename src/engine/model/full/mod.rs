@@ -27,18 +27,16 @@ mod system;
 #[cfg(test)]
 mod tests;
 
+use super::environment::Environment;
 use super::ControllerObservation;
-use crate::engine::adhesion::{Adhesion, AdhesionAt};
-use crate::engine::contact::{CreepForce, Ellipse};
+use crate::engine::adhesion::AdhesionAt;
+use crate::engine::contact::CreepForce;
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::estimator::{self, Measurement};
 use crate::engine::control::mrac::MracParams;
 use crate::engine::control::{Arrangement, PidParams};
-use crate::engine::coupler::CouplerParams;
 use crate::engine::disturbance::{self, Target};
-use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Scenario;
-use crate::engine::track::Track;
 use crate::engine::vehicle::VehicleParams;
 
 // Local position indices within a vehicle; velocity indices are the same, then ω.
@@ -161,18 +159,12 @@ pub struct FullModel {
     n: usize,
     rate: Vec<usize>,
     audit_off: Option<usize>,
-    ellipse: Ellipse,
     /// The N/S_T calibration curve, when a controller estimates S_T.
     curve: Option<CalibrationCurve>,
-    adhesion: Adhesion,
-    track: Track,
-    level: bool,
-    coupler: CouplerParams,
-    rolling: RollingResistance,
+    /// Adhesion, track, couplers, resistance, contact: what the reduced model reads too.
+    env: Environment,
     scenario: Scenario,
-    eps_coulomb: f64,
     momentum: Vec<(usize, f64)>,
-    breakpoints: Vec<f64>,
 }
 
 impl FullModel {

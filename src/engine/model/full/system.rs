@@ -120,7 +120,7 @@ impl System for FullModel {
         a
     }
     fn time_breakpoints(&self) -> Vec<f64> {
-        self.breakpoints.clone()
+        self.env.breakpoints.clone()
     }
     fn next_state_event(&self, t: f64, y: &[f64], dydt: &[f64], h: f64) -> Option<f64> {
         self.next_mu_step(t, y, dydt, h)
@@ -134,7 +134,7 @@ impl System for FullModel {
         let app = self.scenario.braking.application;
         let ramp = (t1 > app.delay_s && t0 < app.delay_s + app.ramp_s)
             || matches!(self.scenario.braking.control, Control::TorqueRamp { .. });
-        let table = matches!(&self.adhesion, Adhesion::ByTime(tb) if tb.interpolation == Interpolation::Linear);
+        let table = matches!(&self.env.adhesion, Adhesion::ByTime(tb) if tb.interpolation == Interpolation::Linear);
         ramp || table
     }
 }

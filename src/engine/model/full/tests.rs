@@ -2,13 +2,14 @@
 
 use super::super::TrainModel;
 use super::*;
-use crate::engine::adhesion::{Interpolation, Table};
+use crate::engine::adhesion::{Adhesion, Interpolation, Table};
 use crate::engine::brakes::MotorKind;
 use crate::engine::control::estimator::SlopeEstimator;
 use crate::engine::coupler::CouplerLaw;
 use crate::engine::scenario::Control;
 use crate::engine::solver::{Jacobian, System};
 use crate::engine::track::Curve;
+use crate::engine::track::Track;
 
 /// A scenario that switches on every term: slack couplers, grade and curve, μ linear in
 /// distance, DC in its fade region, air brake on its ramp, energy audit.
