@@ -50,7 +50,7 @@ enum Study {
         /// Output directory for CSV and SVG files.
         #[arg(long, default_value = "study-out")]
         out: PathBuf,
-        /// The cases file (default: ../shared/validation/seed-cases.json, else the project copy).
+        /// The cases file (default: the embedded copy of tests/data/seed-cases.json).
         #[arg(long)]
         cases: Option<PathBuf>,
     },

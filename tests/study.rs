@@ -1,54 +1,93 @@
-//! `study seed` end to end: runs the chapter-4 and chapter-5 cases of the project's copy of
-//! the seed file and the control comparison into a fresh temporary directory and checks every
-//! promised file is there and non-empty.
+//! `ptc-brake study seed` end to end, run as a user would from a directory outside the
+//! repository, on a cases file of its own (`--cases`): small trains that `tests/seed_cases.rs`
+//! does not run, one of each kind of check, and the comparison's base case. Every promised
+//! file is there and every check evaluates.
 
-use std::path::PathBuf;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 fn unique_dir(name: &str) -> PathBuf {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-    std::env::temp_dir().join(format!("ptc-brake-{name}-{}-{nanos}", std::process::id()))
+    let dir = std::env::temp_dir().join(format!("ptc-brake-{name}-{}-{nanos}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A two-car DC request with the given speed, braking control and drag.
+fn small(speed_kmh: f64, control: Value, aero_drag: bool) -> Value {
+    json!({
+        "consist": [{"preset": "locomotive_sd90mac", "count": 1}, {"preset": "wagon_loaded", "count": 1}],
+        "initial_speed_kmh": speed_kmh,
+        "adhesion": {"by_time_s": [[0, 0.3], [4, 0.12], [8, 0.25]], "interpolation": "step"},
+        "braking": {"motor": "dc", "control": control},
+        "model": {"resistance": "seed", "aero_drag": aero_drag}
+    })
+}
+
+fn cases_file() -> Value {
+    json!({"cases": [
+        {"id": "ch4.x-small-notch", "request": small(36.0, json!({"notch": 2}), true),
+         "reported": {"stopping_distance_m": [489, 493]}, "check": "stopping_distance_m within 3% of 491"},
+        {"id": "ch4.x-small-drag", "request": small(36.0, json!({"notch": 1}), true),
+         "compare_with": small(36.0, json!({"notch": 1}), false),
+         "check": "without drag the stop is longer by 0.5 to 5 m"},
+        // The comparison varies this case's request (its id is the comparison's base).
+        {"id": "ch5.4.1-dc", "request": small(54.0, json!({"mrac": {}}), true),
+         "check": "no wheel lock-up; after t = 10 s, where the command is not saturated, the RMS of y_p - y_m on the controlled axle is below 0.15; couplers below 1100 kN"}
+    ]})
+}
+
+fn study(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ptc-brake")).current_dir(dir).args(["study", "seed"]).args(args).output().unwrap()
 }
 
 #[test]
-fn study_seed_writes_tables_traces_and_figures() {
-    let out = unique_dir("study-seed");
-    let cases = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/seed-cases.json");
-    ptc_brake::study::seed::run(Some(&cases), &out).unwrap();
+fn study_seed_runs_outside_the_repository_on_a_cases_file_of_its_own() {
+    let dir = unique_dir("study-seed");
+    std::fs::write(dir.join("cases.json"), cases_file().to_string()).unwrap();
+    let run = study(&dir, &["--out", "out", "--cases", "cases.json"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "study seed failed: {stderr}");
+    assert!(stderr.contains("2 chapter-4 and 1 chapter-5 cases from cases.json"), "{stderr}");
+    let out = dir.join("out");
 
     for f in ["summary.csv", "checks.csv", "summary.md", "comparison.csv", "comparison.md"] {
         let len = std::fs::metadata(out.join(f)).unwrap().len();
         assert!(len > 0, "{f} is empty");
     }
-    let svgs: Vec<_> = std::fs::read_dir(&out)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "svg"))
-        .collect();
-    assert!(svgs.len() >= 15, "expected the chapter-4, chapter-5 and comparison figures, got {svgs:?}");
-    for svg in &svgs {
-        let text = std::fs::read_to_string(svg).unwrap();
-        assert!(text.starts_with("<svg") && text.contains("<text"), "{} has no labels", svg.display());
-    }
-    for id in
-        ["ch4.3-slack", "ch4.5.1-loaded", "ch4.5.3-speeds", "ch4.5.5-mu0.4-all-notches", "ch5.4.1-dc", "ch5.4.2-ac"]
-    {
+    for id in ["ch4.x-small-notch", "ch4.x-small-drag", "ch5.4.1-dc"] {
         let trace = std::fs::read_to_string(out.join(format!("trace_{id}.csv"))).unwrap();
         assert!(trace.lines().count() > 10, "trace of {id} is nearly empty");
     }
-
-    // Every chapter-4 case has a row in checks.csv, and none failed to evaluate.
-    let checks = std::fs::read_to_string(out.join("checks.csv")).unwrap();
-    assert_eq!(checks.lines().filter(|l| l.starts_with("ch4")).count(), 11);
-    assert_eq!(checks.lines().filter(|l| l.starts_with("ch5")).count(), 4);
-    assert!(!checks.contains("not evaluated"), "{checks}");
-    // The chapter-5 traces carry the controller's signals.
+    // The chapter-5 trace carries the controller's signals.
     let trace = std::fs::read_to_string(out.join("trace_ch5.4.1-dc.csv")).unwrap();
     assert!(trace.lines().next().unwrap().contains("reference_output"));
 
-    // The comparison has a row per control and adhesion: two MRAC arrangements, PID (run or
-    // reported as unavailable) and three notches.
+    // One row per case, each evaluated: the notch case fails its borrowed 491 m target.
+    let checks = std::fs::read_to_string(out.join("checks.csv")).unwrap();
+    assert_eq!(checks.lines().count(), 1 + 3, "{checks}");
+    assert!(!checks.contains("not evaluated"), "{checks}");
+    let notch = checks.lines().find(|l| l.starts_with("ch4.x-small-notch")).unwrap();
+    assert!(notch.contains("FAIL"), "{notch}");
+
+    // The comparison: two MRAC arrangements, PID and three notches on each of two adhesions,
+    // with a labelled figure each.
     let comparison = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
     assert_eq!(comparison.lines().count(), 1 + 2 * 6, "{comparison}");
+    for name in ["time_profile", "mu_fall"] {
+        let svg = std::fs::read_to_string(out.join(format!("fig_cmp_{name}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("<text"), "fig_cmp_{name}.svg has no labels");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
 
-    std::fs::remove_dir_all(&out).unwrap();
+#[test]
+fn study_seed_names_a_missing_cases_file() {
+    let dir = unique_dir("study-seed-missing");
+    let run = study(&dir, &["--out", "out", "--cases", "nowhere.json"]);
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("reading nowhere.json"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

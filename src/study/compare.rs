@@ -13,7 +13,9 @@
 //! `fig_cmp_<adhesion>.svg`.
 
 use super::cases::CasesFile;
-use super::seed::{self, Mode, Quantity, Run};
+use super::figures::{write_figure, Quantity};
+use super::report::{csv_field, md, opt, trace_csv, write_file, yes_no};
+use super::runner::{run_request, Mode, Run};
 use crate::engine::Prediction;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -90,8 +92,8 @@ fn run_block(base: &Value, adhesion: AdhesionCase) -> Block {
                 case_id: format!("cmp-{}", adhesion.name),
                 role: label,
                 varies: control.to_string(),
-                outcome: seed::run_request(&request, Mode::AsGiven),
-                traced: seed::run_request(&request, Mode::Traced),
+                outcome: run_request(&request, Mode::AsGiven),
+                traced: run_request(&request, Mode::Traced),
             }
         })
         .collect();
@@ -101,7 +103,7 @@ fn run_block(base: &Value, adhesion: AdhesionCase) -> Block {
             .rev()
             .find(|&n| {
                 let r = with(base, &json!({ "constant": mu0 }), &json!({ "notch": n }));
-                matches!(seed::run_request(&r, Mode::AsGiven), Ok(p) if p.stopped && !p.wheel_lockup)
+                matches!(run_request(&r, Mode::AsGiven), Ok(p) if p.stopped && !p.wheel_lockup)
             })
             .map(|n| (n, mu0)),
         _ => None,
@@ -125,21 +127,21 @@ fn csv(blocks: &[Block]) -> String {
     );
     for b in blocks {
         for r in &b.runs {
-            let head = format!("{},{}", seed::csv_field(b.adhesion.name), seed::csv_field(&r.role));
+            let head = format!("{},{}", csv_field(b.adhesion.name), csv_field(&r.role));
             let _ = match &r.outcome {
                 Ok(p) => writeln!(
                     s,
                     "{head},{},{},{:.4},{:.5},{:.3},{},{},{},",
-                    seed::opt(p.stopping_distance_m, 2),
-                    seed::opt(p.stopping_time_s, 2),
+                    opt(p.stopping_distance_m, 2),
+                    opt(p.stopping_time_s, 2),
                     p.max_normalized_creep,
                     p.max_creepage,
                     p.adhesion_limit_time_s,
                     p.wheel_lockup,
-                    seed::opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 5),
-                    seed::csv_field(&note(b, r)),
+                    opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 5),
+                    csv_field(&note(b, r)),
                 ),
-                Err(e) => writeln!(s, "{head},,,,,,,,,,{}", seed::csv_field(e)),
+                Err(e) => writeln!(s, "{head},,,,,,,,,,{}", csv_field(e)),
             };
         }
     }
@@ -159,17 +161,17 @@ fn markdown(blocks: &[Block]) -> String {
                 Ok(p) => writeln!(
                     s,
                     "| {} | {} | {} | {:.3} | {:.4} | {:.3} | {} | {} | {} |",
-                    seed::md(&r.role),
+                    md(&r.role),
                     p.stopping_distance_m.map(|d| format!("{d:.1}")).unwrap_or_else(|| "did not stop".into()),
-                    seed::opt(p.stopping_time_s, 1),
+                    opt(p.stopping_time_s, 1),
                     p.max_normalized_creep,
                     p.max_creepage,
                     p.adhesion_limit_time_s,
-                    seed::yes_no(p.wheel_lockup),
-                    seed::opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 4),
-                    seed::md(&note(b, r)),
+                    yes_no(p.wheel_lockup),
+                    opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 4),
+                    md(&note(b, r)),
                 ),
-                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | | |", seed::md(&r.role), seed::md(e)),
+                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | | |", md(&r.role), md(e)),
             };
         }
         let best = match b.best_safe_notch {
@@ -229,22 +231,22 @@ pub fn run(file: &CasesFile, out: &Path) -> Result<String, String> {
 
     for b in &blocks {
         let refs: Vec<&Run> = b.runs.iter().collect();
-        seed::write_file(&out.join(format!("trace_cmp_{}.csv", b.adhesion.name)), &seed::trace_csv(&refs))?;
+        write_file(&out.join(format!("trace_cmp_{}.csv", b.adhesion.name)), &trace_csv(&refs))?;
         let selected = plotted(b);
         let selected: Vec<(&Prediction, &str)> = selected.iter().map(|(p, l)| (*p, l.as_str())).collect();
         let caption =
             format!("Control compared on {}, 4 cars, DC, 90 km/h (no dissertation counterpart)", b.adhesion.label)
                 .replace('`', "");
-        seed::write_figure(
+        write_figure(
             &out.join(format!("fig_cmp_{}.svg", b.adhesion.name)),
             &caption,
             &selected,
             &[Quantity::Distance, Quantity::Speed, Quantity::FirstAxleCreep, Quantity::MaxCreep],
         )?;
     }
-    seed::write_file(&out.join("comparison.csv"), &csv(&blocks))?;
+    write_file(&out.join("comparison.csv"), &csv(&blocks))?;
     let md = markdown(&blocks);
-    seed::write_file(&out.join("comparison.md"), &md)?;
+    write_file(&out.join("comparison.md"), &md)?;
 
     // A rejected PID request is the engine saying it has no PID yet: reported, not an error.
     let errors: Vec<String> = blocks

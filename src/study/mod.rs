@@ -2,6 +2,10 @@
 
 pub mod calibrate;
 pub mod cases;
+pub mod checks;
 pub mod compare;
+pub mod figures;
 pub mod plot;
+pub mod report;
+pub mod runner;
 pub mod seed;
