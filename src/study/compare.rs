@@ -1,6 +1,6 @@
 //! A comparison the dissertation did not make: on the same adhesion, MRAC with one
 //! controller per axle, MRAC with the dissertation's single controller on the first
-//! wheelset, the PID baseline (when the engine has it) and the fixed notches 1–3.
+//! wheelset, the PID baseline and the fixed notches 1–3.
 //!
 //! The base is the `ch5.4.1-dc` request (4 cars, DC motors, 90 km/h); only the adhesion and
 //! `braking.control` change. Two adhesions: that case's own μ-against-time profile, and
@@ -183,8 +183,8 @@ fn markdown(blocks: &[Block]) -> String {
     s
 }
 
-/// The runs a block's figure shows, with legend labels: both MRAC arrangements, PID when it
-/// ran, and the best safe notch (or the fallback notch).
+/// The runs a block's figure shows, with legend labels: both MRAC arrangements, PID, and the
+/// best safe notch (or the fallback notch); a run that failed is left out.
 fn plotted(block: &Block) -> Vec<(&Prediction, String)> {
     let notch = block.best_safe_notch.or(block.fallback.map(|(n, _)| n));
     block
@@ -248,11 +248,9 @@ pub fn run(file: &CasesFile, out: &Path) -> Result<String, String> {
     let md = markdown(&blocks);
     write_file(&out.join("comparison.md"), &md)?;
 
-    // A rejected PID request is the engine saying it has no PID yet: reported, not an error.
     let errors: Vec<String> = blocks
         .iter()
         .flat_map(|b| b.runs.iter().map(move |r| (b, r)))
-        .filter(|(_, r)| r.role != "PID")
         .filter_map(|(b, r)| r.outcome.as_ref().err().map(|e| format!("{} {}: {e}", b.adhesion.name, r.role)))
         .collect();
     if errors.is_empty() {

@@ -114,8 +114,10 @@ impl WorkTerms {
 pub trait TrainModel: System {
     /// Initial state: every body at speed, wheels rolling, springs at their static preload.
     fn initial_state(&self) -> Vec<f64>;
-    /// Reads the observables of a state at time t into `o`, reusing its storage (the
-    /// predictor observes every step; allocating per step dominated long reduced runs).
+    /// Reads the observables of a state at time t into `o`, reusing its per-axle vectors (the
+    /// predictor observes every step, and allocating them per step dominated long reduced
+    /// runs); the rate scratch, and the full model's controller list, are still allocated per
+    /// call.
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation);
 
     /// Reads the observables of a state at time t.
