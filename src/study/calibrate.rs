@@ -8,9 +8,13 @@
 use super::plot::{write_svg, Panel, Series};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::Application;
+use crate::engine::model::full::FullModel;
+use crate::engine::model::{Observation, TrainModel};
+use crate::engine::predict::predict_on;
 use crate::engine::scenario::{Control, OutputOptions, Scenario};
+use crate::engine::solver::{Jacobian, System};
 use crate::engine::vehicle::VehicleParams;
-use crate::engine::{predict, Budget};
+use crate::engine::Budget;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -53,7 +57,8 @@ pub fn ramp_test(mu: f64, carbody_mass_kg: f64) -> Result<Vec<Point>, String> {
     s.braking.air_brake = None;
     s.model.max_time_s = 0.5 + 1.3 * RAMP_TO_SLIP_S;
     s.output = OutputOptions { trace_interval_s: Some(SAMPLE_S) };
-    let p = predict(&s, &Budget::unlimited()).map_err(|e| e.to_string())?;
+    let model = Landed::new(FullModel::new(&s), s.model.max_time_s);
+    let p = predict_on(&model, &s, &Budget::unlimited()).map_err(|e| e.to_string())?;
     let tr = p.trace.ok_or("the ramp run returned no trace")?;
     let mut points = Vec::new();
     for i in 1..tr.time_s.len().saturating_sub(1) {
@@ -78,6 +83,74 @@ pub fn ramp_test(mu: f64, carbody_mass_kg: f64) -> Result<Vec<Point>, String> {
         });
     }
     Ok(points)
+}
+
+/// The ramp's model with its steps landing on the sample times. S_T is a central difference of
+/// torque and creepage between samples, which amplifies the integration error in them: steps
+/// no longer than the sampling interval keep the table within 1.4e-3 of a run at rtol 1e-8,
+/// where free steps at the default rtol are 1.8e-2 off. (A request's trace never steers the
+/// steps; this procedure asks for it on its own model.)
+struct Landed {
+    model: FullModel,
+    samples: Vec<f64>,
+}
+
+impl Landed {
+    fn new(model: FullModel, max_time_s: f64) -> Self {
+        let samples = (1..).map(|k| k as f64 * SAMPLE_S).take_while(|&t| t < max_time_s).collect();
+        Self { model, samples }
+    }
+}
+
+impl System for Landed {
+    fn n_pos(&self) -> usize {
+        self.model.n_pos()
+    }
+    fn n(&self) -> usize {
+        self.model.n()
+    }
+    fn rate_index(&self) -> &[usize] {
+        self.model.rate_index()
+    }
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        self.model.eval(t, y, dudt, jac)
+    }
+    fn elimination_order(&self) -> Vec<usize> {
+        self.model.elimination_order()
+    }
+    fn atol(&self) -> Vec<f64> {
+        self.model.atol()
+    }
+    fn time_breakpoints(&self) -> Vec<f64> {
+        self.model.time_breakpoints().into_iter().chain(self.samples.iter().copied()).collect()
+    }
+    fn depends_on_time(&self, t0: f64, t1: f64) -> bool {
+        self.model.depends_on_time(t0, t1)
+    }
+    fn next_state_event(&self, t: f64, y: &[f64], dydt: &[f64], h: f64) -> Option<f64> {
+        self.model.next_state_event(t, y, dydt, h)
+    }
+    fn snap_to_event(&self, y: &mut [f64]) {
+        self.model.snap_to_event(y)
+    }
+}
+
+impl TrainModel for Landed {
+    fn initial_state(&self) -> Vec<f64> {
+        self.model.initial_state()
+    }
+    fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
+        self.model.observe_into(t, y, dydt, o)
+    }
+    fn momentum_weights(&self) -> &[(usize, f64)] {
+        self.model.momentum_weights()
+    }
+    fn front_position_index(&self) -> usize {
+        self.model.front_position_index()
+    }
+    fn axle_counts(&self) -> Vec<usize> {
+        self.model.axle_counts()
+    }
 }
 
 /// F_cr/(μN) at a given N/S_T by linear interpolation along a ramp (None outside its range).

@@ -75,6 +75,12 @@ pub fn predict(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError>
     }
 }
 
+/// Simulates a scenario on a model built from it (for procedures that wrap a model, such as
+/// the calibration's ramp test) and reports the prediction.
+pub fn predict_on(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
+    run(model, s, budget)
+}
+
 fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
     let started = Instant::now();
     let y0 = model.initial_state();
