@@ -2,7 +2,10 @@
 //!
 //! | dissertation | module |
 //! |---|---|
-//! | ch. 3, eq 3.1–3.14: carbody, bogie, wheelset equations | [`model::full`] |
+//! | ch. 3, eq 3.1–3.14: carbody, bogie, wheelset equations | [`model::full`] (one file a job) |
+//! | one degree of freedom per vehicle, for long consists | [`model::reduced`] |
+//! | what both models read alike: adhesion, track, couplers, resistance | [`model::environment`] |
+//! | Tables 2.1, 2.3, μ tables, gradient profile: one table type with its slope | [`table`] |
 //! | Table 4.1 parameters | [`vehicle`] |
 //! | eq 2.2–2.7, Table 2.1: Hertz ellipse | [`contact::hertz`] |
 //! | eq 2.10–2.13, Table 2.3: Kalker creep, lock-up | [`contact::kalker`] |
@@ -12,7 +15,7 @@
 //! | ch. 2.3.2, 4.2.3, 5.3.1: DC and AC dynamic brakes | [`brakes::dynamic`] |
 //! | ch. 2.3.3, 4.2.4: air brake | [`brakes::air`] |
 //! | integration | [`solver`] |
-//! | stopping distance, envelope, lock-up | [`predict`] |
+//! | stopping distance, envelope, lock-up: observer and recorder of a run | [`predict`] |
 
 pub mod adhesion;
 pub mod brakes;
