@@ -5,7 +5,8 @@ mod common;
 use common::*;
 use ptc_brake::engine::adhesion::{Adhesion, Interpolation, Table};
 use ptc_brake::engine::brakes::MotorKind;
-use ptc_brake::engine::control::{Arrangement, Measurement, MracParams, PidParams, SlopeEstimator};
+use ptc_brake::engine::control::{Arrangement, Measurement, MeasurementKind, MracParams, PidParams, SlopeEstimator};
+use ptc_brake::engine::prediction::ControlLaw;
 use ptc_brake::engine::scenario::Control;
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
@@ -118,10 +119,10 @@ fn pid_baseline_on_the_chapter_5_cases() {
             pid.max_creepage,
             pid.controller.as_ref().unwrap().tracking_rms
         );
-        assert_eq!(pid.controller.as_ref().unwrap().law, "pid");
+        assert_eq!(pid.controller.as_ref().unwrap().law, ControlLaw::Pid);
         // Both read y_p the same way: through the table at the axle's slope.
-        assert_eq!(pid.controller.as_ref().unwrap().measurement, "calibrated");
-        assert_eq!(mrac.controller.as_ref().unwrap().measurement, "calibrated");
+        assert_eq!(pid.controller.as_ref().unwrap().measurement, MeasurementKind::Calibrated);
+        assert_eq!(mrac.controller.as_ref().unwrap().measurement, MeasurementKind::Calibrated);
         assert!(!pid.wheel_lockup, "{id}: tuned PID must not slide");
     }
 }
@@ -161,8 +162,8 @@ fn estimated_measurement_holds_the_chapter_5_distance_cases() {
             ideal.solver.steps,
             calibrated.solver.steps,
         );
-        assert_eq!(c.measurement, "estimated");
-        assert_eq!(calibrated.controller.as_ref().unwrap().measurement, "calibrated");
+        assert_eq!(c.measurement, MeasurementKind::Estimated);
+        assert_eq!(calibrated.controller.as_ref().unwrap().measurement, MeasurementKind::Calibrated);
         // The case's check: within 10 % of the reported distance, no lock-up, RMS below 0.15.
         assert!((d / reported - 1.0).abs() < 0.10, "{id}: {d} m against {reported}");
         assert!(!p.wheel_lockup, "{id}: lock-up");

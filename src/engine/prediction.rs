@@ -1,6 +1,7 @@
 //! The answer to a prediction request (api.md "Prediction"). Forces are reported in kN,
 //! speeds in km/h, as the contract names them.
 
+use crate::engine::control::{Arrangement, MeasurementKind};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -129,15 +130,26 @@ impl Trace {
     }
 }
 
+/// A closed-loop control law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlLaw {
+    /// Model Reference Adaptive Control (chapter 5).
+    Mrac,
+    /// The PID baseline.
+    Pid,
+}
+
 /// How the closed-loop controllers did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ControllerReport {
-    /// `mrac` or `pid`.
-    pub law: String,
-    /// `per_axle` or `first_axle`.
-    pub arrangement: String,
-    /// `ideal`: the controller reads y_p = F_cr/(μN) of its axle directly.
-    pub measurement: String,
+    /// The law.
+    pub law: ControlLaw,
+    /// Which axles each controller measures and drives.
+    pub arrangement: Arrangement,
+    /// How the controllers read y_p, as the model ran them (the reduced model and the PID
+    /// have no estimator states, so they read `estimated` as `calibrated`).
+    pub measurement: MeasurementKind,
     /// Controllers in the consist.
     pub controllers: usize,
     /// RMS of y_p − y_m (PID: y_p − r) of the first controller after t = 10 s where its
@@ -205,9 +217,6 @@ pub struct Prediction {
     pub coupler_limit_kn: f64,
     /// Whether any coupler exceeded it.
     pub coupler_limit_exceeded: bool,
-    /// `hit` or `miss` when served through the cache.
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub cache: Option<String>,
     /// Model and numerics version.
     pub model_version: String,
     /// Integrator statistics.

@@ -32,7 +32,8 @@ use std::time::Duration;
 use utoipa::ToSchema;
 
 /// Whether an answer came from the cache.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
 pub enum CacheStatus {
     /// Served from a cached or in-flight simulation.
     Hit,

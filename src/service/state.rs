@@ -1,7 +1,9 @@
 //! Shared application state and the one path every prediction takes: quantize (optional),
 //! validate with the configured limits, look up or run through the cache, simulate on the pool.
 
-use super::cache::{canonical_key, quantize, record_source, CacheSource, PredictionCache, SimulatedInputs};
+use super::cache::{
+    canonical_key, quantize, record_source, CacheSource, CacheStatus, PredictionCache, SimulatedInputs,
+};
 use super::configuration::Settings;
 use super::error::ServiceError;
 use super::pool::Pool;
@@ -15,13 +17,16 @@ use std::sync::Arc;
 use tokio::sync::Semaphore;
 use utoipa::ToSchema;
 
-/// A Prediction as the service answers it: the engine's Prediction, plus the inputs actually
-/// simulated when conservative quantization is on.
+/// A Prediction as the service answers it: the engine's Prediction, whether it came from the
+/// cache, and the inputs actually simulated when conservative quantization is on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PredictionResponse {
     /// The prediction.
     #[serde(flatten)]
     pub prediction: Prediction,
+    /// `hit` or `miss`; absent when the cache is off (`cache.enabled = false`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub cache: Option<CacheStatus>,
     /// Present when quantization is on: the speed and adhesion actually simulated.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub simulated_inputs: Option<SimulatedInputs>,
@@ -134,7 +139,5 @@ fn respond(
     if let Some(source) = source {
         record_source(source);
     }
-    let mut prediction = prediction.clone();
-    prediction.cache = source.map(|s| s.status().as_str().to_string());
-    PredictionResponse { prediction, simulated_inputs }
+    PredictionResponse { prediction: prediction.clone(), cache: source.map(|s| s.status()), simulated_inputs }
 }

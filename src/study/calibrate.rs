@@ -151,6 +151,10 @@ impl TrainModel for Landed {
     fn axle_counts(&self) -> Vec<usize> {
         self.model.axle_counts()
     }
+
+    fn measurement(&self) -> Option<crate::engine::control::MeasurementKind> {
+        self.model.measurement()
+    }
 }
 
 /// F_cr/(μN) at a given N/S_T by linear interpolation along a ramp (None outside its range).

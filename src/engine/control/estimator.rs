@@ -66,13 +66,35 @@ pub enum Measurement {
     Ideal,
 }
 
+/// How a controller read y_p, as a prediction reports it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasurementKind {
+    /// Through the calibration curve at the axle's own slope.
+    Calibrated,
+    /// Through the curve with S_T estimated online.
+    Estimated,
+    /// The true F_cr/(μN).
+    Ideal,
+}
+
 impl Measurement {
-    /// The name reported in a prediction: `calibrated`, `estimated` or `ideal`.
-    pub fn name(&self) -> &'static str {
+    /// The kind of reading, without the estimator's settings.
+    pub fn kind(&self) -> MeasurementKind {
         match self {
-            Measurement::Calibrated => "calibrated",
-            Measurement::Estimated(_) => "estimated",
-            Measurement::Ideal => "ideal",
+            Measurement::Calibrated => MeasurementKind::Calibrated,
+            Measurement::Estimated(_) => MeasurementKind::Estimated,
+            Measurement::Ideal => MeasurementKind::Ideal,
+        }
+    }
+
+    /// What a model without estimator states reads instead: the curve (at the static axle
+    /// loads in the reduced model) or the true value.
+    pub fn without_estimator(&self) -> MeasurementKind {
+        if self.uses_curve() {
+            MeasurementKind::Calibrated
+        } else {
+            MeasurementKind::Ideal
         }
     }
 

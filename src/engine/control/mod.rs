@@ -6,6 +6,6 @@ pub mod estimator;
 pub mod mrac;
 pub mod pid;
 
-pub use estimator::{Measurement, SlopeEstimator};
+pub use estimator::{Measurement, MeasurementKind, SlopeEstimator};
 pub use mrac::{Arrangement, DesiredOutput, MracParams};
 pub use pid::PidParams;

@@ -20,7 +20,8 @@ use super::estimator::Measurement;
 use crate::engine::smooth::{smax, smin};
 
 /// Which axles one controller measures and drives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
 pub enum Arrangement {
     /// Every locomotive axle has its own controller measuring itself (the default: under
     /// braking the trailing axles are unloaded and would otherwise sit nearest lock-up).

@@ -8,6 +8,7 @@ pub mod full;
 pub mod reduced;
 
 use super::solver::System;
+use crate::engine::control::MeasurementKind;
 
 /// What the prediction layer reads off a state: per axle, per coupler, per vehicle.
 #[derive(Clone, Debug, Default)]
@@ -133,4 +134,7 @@ pub trait TrainModel: System {
     fn front_position_index(&self) -> usize;
     /// Axles per vehicle, front first.
     fn axle_counts(&self) -> Vec<usize>;
+    /// How this model's controllers read y_p (`None` under a fixed notch): a model decides
+    /// whether it carries the online estimator, so it says what was read.
+    fn measurement(&self) -> Option<MeasurementKind>;
 }

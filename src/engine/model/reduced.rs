@@ -13,7 +13,7 @@ use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::Measurement;
-use crate::engine::control::MracParams;
+use crate::engine::control::{MracParams, PidParams};
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::Control;
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
@@ -449,6 +449,16 @@ impl TrainModel for ReducedModel {
     }
     fn axle_counts(&self) -> Vec<usize> {
         self.cars.iter().map(|c| c.axles()).collect()
+    }
+
+    fn measurement(&self) -> Option<crate::engine::control::MeasurementKind> {
+        // No estimator states here: `estimated` reads the curve at the static axle loads.
+        match &self.scenario.braking.control {
+            Control::Mrac(MracParams { measurement, .. }) | Control::Pid(PidParams { measurement, .. }) => {
+                Some(measurement.without_estimator())
+            }
+            Control::Notch { .. } | Control::TorqueRamp { .. } => None,
+        }
     }
 }
 

@@ -108,7 +108,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
             Some(if falling { NotStoppedReason::GradientBeyondBrakes } else { NotStoppedReason::TimeCap });
     }
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    Ok(rec.into_prediction(s, stats, method, n, wall_ms))
+    Ok(rec.into_prediction(s, model.measurement(), stats, method, n, wall_ms))
 }
 
 /// Runs the scenario's integrator with the observer; returns its statistics and name.

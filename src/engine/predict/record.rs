@@ -1,12 +1,12 @@
 //! What a run accumulates step by step, and the prediction made of it.
 
 use super::{ADHESION_LIMIT, COUPLER_LIMIT_KN, CREEP_STATS_MIN_SPEED_MPS, LOCKUP_DWELL_S};
-use crate::engine::control::{Arrangement, MracParams, PidParams};
+use crate::engine::control::MeasurementKind;
 use crate::engine::model::{Observation, WorkTerms};
 use crate::engine::prediction::{
-    ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace,
+    ControlLaw, ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, Prediction, SolverReport, Trace,
 };
-use crate::engine::scenario::{Control, Fidelity, Scenario};
+use crate::engine::scenario::{Control, Scenario};
 use crate::engine::solver::Stats;
 
 /// Tracking is judged after the brake application transient (ch. 5 check).
@@ -211,6 +211,7 @@ impl Recorder {
     pub(super) fn into_prediction(
         self,
         s: &Scenario,
+        measurement: Option<MeasurementKind>,
         stats: Stats,
         method: &str,
         states: usize,
@@ -233,7 +234,7 @@ impl Recorder {
             .collect();
         let max_coupler = coupler_envelope.iter().map(|c| c.max_buff_kn.max(c.max_draft_kn)).fold(0.0, f64::max);
         let energy_audit = self.energy_audit();
-        let controller = self.controller_report(s);
+        let controller = self.controller_report(s, measurement);
         let creep = self.creep;
         Prediction {
             stopping_distance_m: self.stop.map(|s| s.0),
@@ -252,7 +253,6 @@ impl Recorder {
             max_coupler_force_kn: max_coupler,
             coupler_limit_kn: COUPLER_LIMIT_KN,
             coupler_limit_exceeded: max_coupler > COUPLER_LIMIT_KN,
-            cache: None,
             model_version: crate::engine::MODEL_VERSION.to_string(),
             solver: SolverReport {
                 method: method.to_string(),
@@ -290,32 +290,22 @@ impl Recorder {
         })
     }
 
-    /// The closed-loop controllers' report, under MRAC or PID.
-    pub(super) fn controller_report(&self, s: &Scenario) -> Option<ControllerReport> {
-        let (kind, arrangement) = match &s.braking.control {
-            Control::Mrac(m) => ("mrac", m.arrangement),
-            Control::Pid(p) => ("pid", p.arrangement),
+    /// The closed-loop controllers' report, under MRAC or PID; `measurement` is what the
+    /// model says its controllers read.
+    pub(super) fn controller_report(
+        &self,
+        s: &Scenario,
+        measurement: Option<MeasurementKind>,
+    ) -> Option<ControllerReport> {
+        let (law, arrangement) = match &s.braking.control {
+            Control::Mrac(m) => (ControlLaw::Mrac, m.arrangement),
+            Control::Pid(p) => (ControlLaw::Pid, p.arrangement),
             Control::Notch { .. } | Control::TorqueRamp { .. } => return None,
         };
         Some(ControllerReport {
-            law: kind.to_string(),
-            arrangement: match arrangement {
-                Arrangement::PerAxle => "per_axle",
-                Arrangement::FirstAxle => "first_axle",
-            }
-            .to_string(),
-            // The PID, and every controller of the reduced model, has no estimator states: they
-            // read calibrated or ideal.
-            measurement: match (&s.braking.control, s.model.fidelity) {
-                (Control::Mrac(m), Fidelity::Full) => m.measurement.name(),
-                (Control::Mrac(MracParams { measurement, .. }) | Control::Pid(PidParams { measurement, .. }), _)
-                    if measurement.uses_curve() =>
-                {
-                    "calibrated"
-                }
-                _ => "ideal",
-            }
-            .to_string(),
+            law,
+            arrangement,
+            measurement: measurement?,
             controllers: self.first.controllers.len(),
             tracking_rms: self.tracking.first().and_then(Tracking::rms),
             worst_tracking_rms: self.tracking.iter().filter_map(Tracking::rms).reduce(f64::max),

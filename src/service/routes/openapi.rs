@@ -85,13 +85,16 @@ pub struct RequestExamples;
 const NOTCH_THREE_CARS: &str = include_str!("../../../examples/requests/notch2-three-cars.json");
 const MRAC_FOUR_CARS: &str = include_str!("../../../examples/requests/mrac-ac-four-cars.json");
 
+/// An example's name, summary and value.
+type NamedExample = (&'static str, &'static str, serde_json::Value);
+
 impl Modify for RequestExamples {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         use utoipa::openapi::example::ExampleBuilder;
         let parse = |text: &str| serde_json::from_str::<serde_json::Value>(text).unwrap_or_default();
         let (notch, mrac) = (parse(NOTCH_THREE_CARS), parse(MRAC_FOUR_CARS));
         let spacing = serde_json::json!({"follower": mrac, "gap_m": 2500, "safety_margin_m": 100});
-        let examples: [(&str, Vec<(&str, &str, serde_json::Value)>); 3] = [
+        let examples: [(&str, Vec<NamedExample>); 3] = [
             (
                 "/predict",
                 vec![

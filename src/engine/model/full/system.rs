@@ -205,4 +205,13 @@ impl TrainModel for FullModel {
     fn axle_counts(&self) -> Vec<usize> {
         self.cars.iter().map(|c| c.nws).collect()
     }
+
+    fn measurement(&self) -> Option<crate::engine::control::MeasurementKind> {
+        // Only the MRAC carries the online estimator's states; the PID reads without it.
+        match &self.scenario.braking.control {
+            Control::Mrac(m) => Some(m.measurement.kind()),
+            Control::Pid(p) => Some(p.measurement.without_estimator()),
+            Control::Notch { .. } | Control::TorqueRamp { .. } => None,
+        }
+    }
 }
