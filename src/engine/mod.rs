@@ -41,5 +41,8 @@ pub use scenario::Scenario;
 /// Version of the model and numerics; part of every cache key and reported in predictions.
 /// The suffix counts changes of what a default request predicts: m2, the MRAC and PID read y_p
 /// through the N/S_T table by default (stops 2.9–11.8 % longer than m1's ideal measurement on
-/// the chapter-5 cases and the μ fall of tests/control.rs).
-pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m2");
+/// the chapter-5 cases and the μ fall of tests/control.rs); m3, the wagon presets are 20 m long
+/// instead of 18 m so they cover their outer axles (Table 4.1's 2 (l_1 + l_2)), which moves each
+/// wagon's axles along a gradient or distance profile (ch5.4.2-dc: the same 1,462.269 m, 0.5 %
+/// more steps; a long train on a profile, more).
+pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m3");
