@@ -102,8 +102,11 @@ pub const SLACK_M: Bound = Bound::closed(0.0, 0.2);
 pub const COUPLER_STIFFNESS: Bound = Bound::closed(1e5, 1e11);
 /// Coupler damping (N·s/m).
 pub const COUPLER_DAMPING: Bound = Bound::closed(1e3, 1e10);
-/// Relative tolerance of the solver.
-pub const RTOL: Bound = Bound::closed(1e-10, 1e-2);
+/// Relative tolerance of the solver. Capped at 1e-5 because a looser one changes the verdict:
+/// of the thirteen single-request seed cases, twelve stop without a lock-up at 1e-6; at 1e-3 ten
+/// of those report one that does not happen, at 3e-4 eleven, at 1e-4 still ch5.4.1-ac. At 1e-5
+/// every verdict is the one at 1e-6 and distances move by at most 4.1e-5 (`tests/tolerance.rs`).
+pub const RTOL: Bound = Bound::closed(1e-10, 1e-5);
 /// Creepage counted as a slide.
 pub const LOCKUP_CREEPAGE: Bound = Bound::closed(0.005, 0.5);
 /// Low-speed regularization threshold (m/s).

@@ -164,7 +164,8 @@ pub struct ModelSpec {
     pub aero_drag: Option<bool>,
     /// `implicit` (default) or `explicit_reference`.
     pub solver: Option<SolverSpec>,
-    /// Relative tolerance. Default 1e-6.
+    /// Relative tolerance. Default 1e-6; at most 1e-5, since looser tolerances report wheel
+    /// lock-ups that do not happen.
     pub rtol: Option<f64>,
     /// Creepage counted as a slide. Default 0.05.
     pub lockup_creepage: Option<f64>,
