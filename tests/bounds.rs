@@ -94,6 +94,14 @@ fn every_stated_bound_is_enforced_and_names_its_field() {
 }
 
 #[test]
+fn every_bound_of_the_table_finds_its_place_in_the_schema() {
+    use utoipa::OpenApi;
+    let mut doc = ptc_brake::service::routes::openapi::ApiDoc::openapi();
+    let missing = ptc_brake::api::bounds::apply(&mut doc, &ptc_brake::api::Limits::default());
+    assert!(missing.is_empty(), "bounds for properties the schemas lack: {missing:?}");
+}
+
+#[test]
 fn every_request_number_has_a_bound_in_the_schema() {
     let doc: Value = serde_json::from_str(&ptc_brake::service::routes::openapi::openapi_pretty_json()).expect("doc");
     let schemas = doc["components"]["schemas"].as_object().expect("schemas");
@@ -102,7 +110,10 @@ fn every_request_number_has_a_bound_in_the_schema() {
         if !(name.ends_with("Spec") || name == "PredictRequest" || name == "ConsistEntry" || name == "SpacingRequest") {
             continue;
         }
-        for (prop, p) in s["properties"].as_object().into_iter().flatten() {
+        // An enum of forms (`oneOf`) keeps its numbers in the variants.
+        let variants = s["oneOf"].as_array().cloned().unwrap_or_default();
+        let props = std::iter::once(s).chain(variants.iter()).filter_map(|o| o["properties"].as_object()).flatten();
+        for (prop, p) in props {
             let t = p["type"].to_string();
             if !(t.contains("number") || t.contains("integer")) {
                 continue;

@@ -201,12 +201,15 @@ pub const FIELDS: &[(&str, &str, Bound)] = &[
     ("SpacingRequest", "safety_margin_m", SAFETY_MARGIN_M),
 ];
 
-/// Integer bounds that depend on the configured [`Limits`]: schema, property, min, max.
+/// Brake notch positions of `{"notch": N}` and `GET /predict?notch=N` (chapter 4).
+pub const NOTCH: std::ops::RangeInclusive<u8> = 1..=3;
+
+/// Integer bounds, some from the configured [`Limits`]: schema, property, min, max.
 pub fn integer_fields(limits: &Limits) -> Vec<(&'static str, &'static str, f64, f64)> {
     vec![
         ("ConsistEntry", "count", 1.0, limits.max_vehicles as f64),
         ("VehicleSpec", "axles", 2.0, 8.0),
-        ("ControlSpec", "notch", 1.0, 3.0),
+        ("ControlSpec", "notch", f64::from(*NOTCH.start()), f64::from(*NOTCH.end())),
     ]
 }
 
@@ -219,18 +222,29 @@ pub fn number(v: f64) -> utoipa::Number {
     }
 }
 
+/// A property of a component schema: of the object itself, or of the `oneOf` variant that has
+/// it (an enum of forms such as `ControlSpec`).
 fn property<'a>(
     doc: &'a mut utoipa::openapi::OpenApi,
     schema: &str,
     prop: &str,
 ) -> Option<&'a mut utoipa::openapi::Object> {
-    let schemas = &mut doc.components.as_mut()?.schemas;
-    match schemas.get_mut(schema)? {
-        RefOr::T(Schema::Object(o)) => match o.properties.get_mut(prop)? {
-            RefOr::T(Schema::Object(p)) => Some(p),
+    fn of<'a>(s: &'a mut Schema, prop: &str) -> Option<&'a mut utoipa::openapi::Object> {
+        match s {
+            Schema::Object(o) => match o.properties.get_mut(prop)? {
+                RefOr::T(Schema::Object(p)) => Some(p),
+                _ => None,
+            },
+            Schema::OneOf(one) => one.items.iter_mut().find_map(|v| match v {
+                RefOr::T(s) => of(s, prop),
+                RefOr::Ref(_) => None,
+            }),
             _ => None,
-        },
-        _ => None,
+        }
+    }
+    match doc.components.as_mut()?.schemas.get_mut(schema)? {
+        RefOr::T(s) => of(s, prop),
+        RefOr::Ref(_) => None,
     }
 }
 

@@ -192,8 +192,9 @@ impl ControlSpec {
         match self {
             ControlSpec::Mrac(m) => Ok(Control::Mrac(m.into_params()?)),
             ControlSpec::Notch(p) => {
-                if !(1..=3).contains(&p) {
-                    return Err(err("braking.control.notch", format!("must be 1, 2 or 3, got {p}")));
+                if !bounds::NOTCH.contains(&p) {
+                    let (lo, hi) = (bounds::NOTCH.start(), bounds::NOTCH.end());
+                    return Err(err("braking.control.notch", format!("must be between {lo} and {hi}, got {p}")));
                 }
                 Ok(Control::Notch { position: p })
             }

@@ -42,8 +42,8 @@ pub struct ServiceBounds;
 impl Modify for ServiceBounds {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         let limits = Limits::default();
-        let missing = bounds::apply(openapi, &limits);
-        debug_assert!(missing.is_empty(), "bounds for properties the schemas lack: {missing:?}");
+        // What it cannot place, tests/bounds.rs reports (a bound the schema would not show).
+        let _missing = bounds::apply(openapi, &limits);
         let get = openapi.paths.paths.get_mut("/predict").and_then(|p| p.get.as_mut());
         for p in get.and_then(|op| op.parameters.as_mut()).into_iter().flatten() {
             let RefOr::T(p) = p else { continue };

@@ -83,7 +83,7 @@ pub fn query_bounds(limits: &Limits) -> Vec<(&'static str, f64, f64)> {
         ("wagons", 0.0, (limits.max_vehicles - 1) as f64),
         ("speed_kmh", bounds::INITIAL_SPEED_KMH.min, bounds::INITIAL_SPEED_KMH.max),
         ("mu", bounds::MU.min, bounds::MU.max),
-        ("notch", 1.0, 3.0),
+        ("notch", f64::from(*bounds::NOTCH.start()), f64::from(*bounds::NOTCH.end())),
     ]
 }
 
@@ -102,7 +102,8 @@ impl PredictQuery {
         let wagons = count("wagons", self.wagons.unwrap_or(0), 0, limits.max_vehicles - locomotives as usize)?;
         let speed_kmh = bounds::INITIAL_SPEED_KMH.check("speed_kmh", self.speed_kmh)?;
         let mu = bounds::MU.check("mu", self.mu)?;
-        let notch = self.notch.map(|n| count("notch", n.into(), 1, 3).map(|_| n)).transpose()?;
+        let (lo, hi) = (usize::from(*bounds::NOTCH.start()), usize::from(*bounds::NOTCH.end()));
+        let notch = self.notch.map(|n| count("notch", n.into(), lo, hi).map(|_| n)).transpose()?;
         let mut consist = vec![ConsistEntry {
             preset: Some(Preset::LocomotiveSd90mac),
             count: Some(locomotives),
