@@ -7,7 +7,7 @@ mod common;
 use ptc_brake::engine::ptc::distribution::{quantile, sorted, summarize};
 use ptc_brake::engine::ptc::enforcement::{self, shifted, Question, Status};
 use ptc_brake::engine::ptc::rng::SplitMix64;
-use ptc_brake::engine::ptc::{perturb, Factors, Uncertainty};
+use ptc_brake::engine::ptc::{perturb, Factors, Sampled, Scheme, Uncertainty};
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::{predict, Budget, Scenario};
 
@@ -113,7 +113,7 @@ fn intervals_cover_the_true_quantile_at_least_95_percent_of_the_time() {
             .filter(|&seed| {
                 let mut g = SplitMix64::new(seed);
                 let x: Vec<Option<f64>> = (0..60).map(|_| Some(g.truncated_normal(3.0))).collect();
-                let q = &summarize(None, &x, &u).quantiles[0];
+                let q = &summarize(None, &Sampled::simulated_all(x, Scheme::Plain), &u).quantiles[0];
                 q.ci95_m[0].is_none_or(|lo| lo <= truth) && q.ci95_m[1].is_none_or(|hi| truth <= hi)
             })
             .count();
@@ -280,8 +280,9 @@ fn enforcement_arithmetic() {
 
 /// The accuracy goal, measured not in the default suite (about 21,000 simulations of the
 /// 4-car MRAC stop, minutes on 2 cores): `cargo test --release --test ptc -- --ignored`. The P95
-/// of 1,000 samples against a 20,000-sample plain Monte Carlo reference of the same
-/// distributions (another seed), within 1 %, and the reference inside the 1,000-sample interval.
+/// of 1,000 screened samples (the default scheme) against a 20,000-sample plain Monte Carlo
+/// reference of the same distributions (another seed), within 1 %, and the reference inside the
+/// 1,000-sample interval.
 #[test]
 #[ignore = "minutes: 21,000 simulations"]
 fn p95_of_1000_samples_is_within_one_percent_of_a_20000_sample_reference() {
@@ -289,7 +290,8 @@ fn p95_of_1000_samples_is_within_one_percent_of_a_20000_sample_reference() {
     let mut s = common::scenario(&serde_json::from_str(text).expect("example"));
     let base = s.uncertainty.take().expect("the example is uncertain");
     let p95 = |samples: usize, seed: u64| {
-        let u = Uncertainty { samples, seed, confidence: vec![0.95], ..base.clone() };
+        let scheme = if samples > 1000 { Scheme::Plain } else { Scheme::Screened };
+        let u = Uncertainty { samples, seed, confidence: vec![0.95], scheme, ..base.clone() };
         let s = Scenario { uncertainty: Some(u), ..s.clone() };
         let t0 = std::time::Instant::now();
         let q = predict(&s, &Budget::unlimited()).expect("runs").distribution.expect("sampled").quantiles[0].clone();
@@ -302,4 +304,85 @@ fn p95_of_1000_samples_is_within_one_percent_of_a_20000_sample_reference() {
     assert!((got - reference).abs() <= 0.01 * reference, "{got} vs {reference}");
     let [lo, hi] = q.ci95_m;
     assert!(lo.is_none_or(|lo| lo <= reference) && hi.is_none_or(|hi| reference <= hi), "{q:?} vs {reference}");
+}
+
+/// The screened sampler against the plain one on the same draws: both schemes' quantiles and
+/// interval ends, and how many simulations screening took. Screening is exact when no draw it
+/// left to the surrogate is misjudged by more than its margin next to a reported value; the
+/// test holds it to what it can promise, each reported value the plain value or its neighbour
+/// in rank, and the quantile's own value equal in most reported values.
+fn screened_against_plain(s: &Scenario, u: &Uncertainty) -> (usize, usize, usize) {
+    let run = |scheme| {
+        let u = Uncertainty { scheme, ..u.clone() };
+        predict(&Scenario { uncertainty: Some(u), ..s.clone() }, &Budget::unlimited())
+            .expect("runs")
+            .distribution
+            .expect("sampled")
+    };
+    let plain = run(Scheme::Plain);
+    let screened = run(Scheme::Screened);
+    assert_eq!(plain.sampling.simulated, u.samples);
+    let all = {
+        let full = Uncertainty { return_samples: true, scheme: Scheme::Plain, ..u.clone() };
+        let d = predict(&Scenario { uncertainty: Some(full), ..s.clone() }, &Budget::unlimited()).expect("runs");
+        sorted(&d.distribution.expect("sampled").samples_m)
+    };
+    let (mut values, mut equal) = (0, 0);
+    for (p, q) in plain.quantiles.iter().zip(&screened.quantiles) {
+        let pairs =
+            [(p.stopping_distance_m, q.stopping_distance_m), (p.ci95_m[0], q.ci95_m[0]), (p.ci95_m[1], q.ci95_m[1])];
+        for (want, got) in pairs {
+            let (Some(want), Some(got)) = (want, got) else {
+                assert_eq!(want, got, "p {}", p.p);
+                continue;
+            };
+            values += 1;
+            equal += usize::from(want == got);
+            let r = all.iter().position(|x| *x == Some(want)).expect("a sample's value");
+            let near = &all[r.saturating_sub(1)..(r + 2).min(all.len())];
+            assert!(near.contains(&Some(got)), "p {}: screened {got} is not plain {want} or its neighbour", p.p);
+        }
+    }
+    assert!(equal * 10 >= values * 9, "{equal} of {values} reported values equal");
+    (screened.sampling.simulated, values, equal)
+}
+
+#[test]
+fn screening_reports_the_plain_samplers_quantiles_for_a_fraction_of_the_runs() {
+    let u = Uncertainty {
+        adhesion_relative_sd: 0.15,
+        mass_relative_sd: 0.05,
+        brake_force_relative_sd: 0.1,
+        samples: 400,
+        seed: 21,
+        confidence: vec![0.5, 0.9, 0.95, 0.99],
+        ..Default::default()
+    };
+    // A notch stop the brakes limit (μ 0.3), and the same on μ 0.12 where adhesion limits part
+    // of the draws: the distance has a kink where one limit hands over to the other.
+    let mut slippery = one_car();
+    slippery.adhesion = ptc_brake::engine::adhesion::Adhesion::Constant(0.12);
+    for (name, s) in [("brake-limited", one_car()), ("adhesion-limited", slippery)] {
+        for seed in [21, 22] {
+            let (simulated, values, equal) = screened_against_plain(&s, &Uncertainty { seed, ..u.clone() });
+            eprintln!("{name}, seed {seed}: {simulated} of 400 simulated, {equal} of {values} values equal");
+            assert!(simulated < 300, "{name}: screening saved nothing ({simulated} of 400)");
+        }
+    }
+}
+
+#[test]
+fn screening_with_one_factor_and_with_none() {
+    let s = one_car();
+    let one =
+        Uncertainty { mass_relative_sd: 0.1, samples: 300, seed: 5, confidence: vec![0.95], ..Default::default() };
+    let (simulated, ..) = screened_against_plain(&s, &one);
+    assert!(simulated < 100, "one smooth factor: {simulated} of 300");
+    // No factor varies: every draw is the nominal scenario, one run answers them all.
+    let none = Uncertainty { samples: 300, confidence: vec![0.5], ..Default::default() };
+    let d = predict(&Scenario { uncertainty: Some(none), ..s.clone() }, &Budget::unlimited()).expect("runs");
+    let dist = d.distribution.expect("sampled");
+    assert_eq!(dist.sampling.simulated, 1);
+    assert_eq!(dist.quantiles[0].stopping_distance_m, d.stopping_distance_m);
+    assert!(dist.sd_m.is_some_and(|sd| sd < 1e-9), "{:?}", dist.sd_m);
 }

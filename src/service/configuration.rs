@@ -83,7 +83,7 @@ pub struct LimitSettings {
     pub max_table_rows: usize,
     /// Most items in a batch.
     pub max_batch_items: usize,
-    /// Most samples of one `uncertainty` (each a full simulation).
+    /// Most samples of one `uncertainty`.
     pub max_uncertainty_samples: usize,
 }
 

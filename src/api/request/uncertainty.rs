@@ -3,7 +3,7 @@
 use super::Limits;
 use crate::api::bounds;
 use crate::api::error::{err, RequestError};
-use crate::engine::ptc::Uncertainty;
+use crate::engine::ptc::{Scheme, Uncertainty};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -31,14 +31,20 @@ pub struct UncertaintySpec {
     /// Relative sd of the brake-pipe propagation speed of `braking.pneumatic` (-). Default 0;
     /// no effect without the pneumatic brake or with ECP.
     pub propagation_relative_sd: Option<f64>,
-    /// Samples, each a full simulation, at most `limits.max_uncertainty_samples`. Default 1000.
+    /// Samples, at most `limits.max_uncertainty_samples`. Default 1000.
     pub samples: Option<u32>,
     /// Seed of the draws: the same request gives the same numbers. Default 1.
     pub seed: Option<u64>,
     /// Probabilities of the reported quantiles, each in (0, 1). Default [0.5, 0.9, 0.95, 0.99].
     pub confidence: Option<Vec<f64>>,
-    /// Also return every sample's stopping distance (`distribution.samples_m`). Default false.
+    /// Also return every sample's stopping distance (`distribution.samples_m`); every sample is
+    /// then simulated. Default false.
     pub return_samples: Option<bool>,
+    /// Which samples are simulated. `screened` (default): a surrogate fitted to a design of
+    /// samples decides which cannot change a reported quantile or its interval, and those are
+    /// not simulated; the quantiles are the plain sampler's with the same seed. `plain`: every
+    /// sample.
+    pub scheme: Option<Scheme>,
 }
 
 impl UncertaintySpec {
@@ -70,6 +76,7 @@ impl UncertaintySpec {
             seed: self.seed.unwrap_or(DEFAULT_SEED),
             confidence,
             return_samples: self.return_samples.unwrap_or(false),
+            scheme: self.scheme.unwrap_or_default(),
         })
     }
 }

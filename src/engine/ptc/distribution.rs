@@ -2,6 +2,7 @@
 //! distribution-free 95 % interval from order statistics, mean, sd, histogram, the share that
 //! did not stop. A sample that did not stop counts as longer than any that did.
 
+use super::screening::{Sampled, SamplingReport};
 use super::uncertainty::Uncertainty;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -36,8 +37,12 @@ pub struct Histogram {
 /// The stopping distance under the stated uncertainty.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Distribution {
-    /// Samples drawn (full simulations; the nominal run is one more).
+    /// Samples drawn (the nominal run is one more simulation).
     pub samples: usize,
+    /// How the draws became stopping distances: the scheme, how many were simulated, and the
+    /// surrogate's checked error. Every quantile and interval end is a simulated sample; with
+    /// `screened`, the mean, sd and histogram use the surrogate for the samples not simulated.
+    pub sampling: SamplingReport,
     /// Seed of the draws.
     pub seed: u64,
     /// The deterministic answer, every factor at its value (m); null if it did not stop.
@@ -174,7 +179,8 @@ fn histogram(stopped: &[f64]) -> Histogram {
 
 /// The distribution of these samples' stopping distances (in sample order) at `u`'s
 /// confidence levels.
-pub fn summarize(nominal_m: Option<f64>, samples: &[Option<f64>], u: &Uncertainty) -> Distribution {
+pub fn summarize(nominal_m: Option<f64>, sampled: &Sampled, u: &Uncertainty) -> Distribution {
+    let samples = &sampled.distances_m;
     let n = samples.len();
     let sorted = sorted(samples);
     let stopped: Vec<f64> = sorted.iter().filter_map(|x| *x).collect();
@@ -184,6 +190,7 @@ pub fn summarize(nominal_m: Option<f64>, samples: &[Option<f64>], u: &Uncertaint
     Distribution {
         samples: n,
         seed: u.seed,
+        sampling: sampled.report.clone(),
         nominal_m,
         mean_m: all_stopped.then_some(mean),
         sd_m: (all_stopped && n > 1).then(|| var.sqrt()),
@@ -197,6 +204,7 @@ pub fn summarize(nominal_m: Option<f64>, samples: &[Option<f64>], u: &Uncertaint
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::ptc::Scheme;
 
     #[test]
     fn order_statistic_interval_matches_the_tables() {
@@ -226,7 +234,7 @@ mod tests {
         let mut s: Vec<Option<f64>> = (1..=8).map(|i| Some(f64::from(i))).collect();
         s.extend([None, None]);
         s.reverse();
-        let d = summarize(Some(4.0), &s, &u);
+        let d = summarize(Some(4.0), &Sampled::simulated_all(s, Scheme::Plain), &u);
         assert_eq!(d.quantiles[0].stopping_distance_m, Some(5.0));
         assert_eq!(d.quantiles[1].stopping_distance_m, None);
         assert_eq!(d.not_stopped_share, 0.2);

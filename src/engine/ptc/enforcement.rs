@@ -4,7 +4,7 @@
 //! distance depends on it.
 
 use super::distribution::{quantile, sorted};
-use super::uncertainty::sample_distances;
+use super::uncertainty::{sample_distances, Uncertainty};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::predict::{predict, Budget, EngineError};
 use crate::engine::scenario::Scenario;
@@ -111,8 +111,9 @@ pub fn braking_distance(
     match to_target.uncertainty.take() {
         None => Ok(predict(&to_target, budget)?.stopping_distance_m),
         Some(u) => {
+            let u = Uncertainty { confidence: vec![confidence], ..u };
             let samples = sample_distances(&to_target, &u, budget)?;
-            Ok(quantile(&sorted(&samples), confidence).stopping_distance_m)
+            Ok(quantile(&sorted(&samples.distances_m), confidence).stopping_distance_m)
         }
     }
 }

@@ -6,8 +6,10 @@
 pub mod distribution;
 pub mod enforcement;
 pub mod rng;
+pub mod screening;
 pub mod spacing;
 pub mod uncertainty;
 
 pub use distribution::{Distribution, Histogram, Quantile};
+pub use screening::{Sampled, SamplingReport, Scheme};
 pub use uncertainty::{perturb, sample_distances, Factors, Uncertainty};

@@ -3,10 +3,10 @@
 //! becomes a scenario.
 
 use super::rng::SplitMix64;
+use super::screening::{sample, Sampled, Scheme};
 use crate::engine::adhesion::{Adhesion, Table};
-use crate::engine::predict::{predict, Budget, EngineError};
+use crate::engine::predict::{Budget, EngineError};
 use crate::engine::scenario::Scenario;
-use rayon::prelude::*;
 
 /// Where each factor's normal draw is truncated (standard deviations).
 pub const TRUNCATION_SD: f64 = 3.0;
@@ -27,14 +27,17 @@ pub struct Uncertainty {
     /// Relative sd of the brake-pipe propagation speed (-). 0: exact. No brake of this engine
     /// has a propagation speed yet (see [`perturb`]): accepted, drawn, without effect.
     pub propagation_relative_sd: f64,
-    /// Samples drawn, each a full simulation.
+    /// Samples drawn (each simulated, or screened by a surrogate: [`Scheme`]).
     pub samples: usize,
     /// Seed of the draws: the same seed gives the same samples.
     pub seed: u64,
     /// Probabilities at which the quantiles are reported, each in (0, 1), increasing.
     pub confidence: Vec<f64>,
-    /// Return every sample's stopping distance in sample order (`samples_m`).
+    /// Return every sample's stopping distance in sample order (`samples_m`); every sample is
+    /// then simulated.
     pub return_samples: bool,
+    /// Which draws are simulated ([`Scheme`]).
+    pub scheme: Scheme,
 }
 
 impl Default for Uncertainty {
@@ -48,6 +51,7 @@ impl Default for Uncertainty {
             seed: 1,
             confidence: vec![0.5, 0.9, 0.95, 0.99],
             return_samples: false,
+            scheme: Scheme::default(),
         }
     }
 }
@@ -140,14 +144,12 @@ fn perturb_pneumatic(s: &mut Scenario, f: &Factors) {
     }
 }
 
-/// Each sample's stopping distance (m; `None` when it did not stop), in sample order, run on
-/// the current rayon pool (the service's worker pool when called from one of its jobs), all
-/// under one `budget`. Any sample's error fails the whole: a distribution is never partial.
-pub fn sample_distances(s: &Scenario, u: &Uncertainty, budget: &Budget) -> Result<Vec<Option<f64>>, EngineError> {
-    (0..u.samples)
-        .into_par_iter()
-        .map(|i| predict(&perturb(s, &u.factors(i)), budget).map(|p| p.stopping_distance_m))
-        .collect()
+/// Each sample's stopping distance (m; `None` when it did not stop), in sample order, by `u`'s
+/// scheme with `u`'s confidence levels decided by simulated samples, run on the current rayon
+/// pool (the service's worker pool when called from one of its jobs), all under one `budget`.
+/// Any sample's error fails the whole: a distribution is never partial.
+pub fn sample_distances(s: &Scenario, u: &Uncertainty, budget: &Budget) -> Result<Sampled, EngineError> {
+    sample(s, u, &u.confidence, budget)
 }
 
 #[cfg(test)]

@@ -1,0 +1,389 @@
+//! Surrogate-screened Monte Carlo: the plain sampler's order statistics for a fraction of its
+//! simulations (ptc.md "the sampling scheme is yours … a surrogate checked against full runs").
+//!
+//! The samples are the plain sampler's draws, and every reported quantile and interval end is
+//! one of them, simulated. What changes is which draws are simulated:
+//!
+//! 1. A design of draws spread over the factors' space (greedy maximin) is simulated, and a
+//!    surrogate of ln(stopping distance) in the factors' logarithms (a polyharmonic spline
+//!    through every simulated draw) is fitted to it. Its largest error on further draws it had
+//!    not seen, per unit of distance from the nearest simulated draw, sets each draw's margin ε
+//!    (ln distance; far from any simulated draw, wider); the surrogate is refitted each round.
+//! 2. Every draw is ranked by its simulated value where it has one and by the surrogate where it
+//!    has not. The values a quantile reports sit at three ranks (its own and its interval's
+//!    ends); within ε of each such value is where a wrong surrogate could change the answer, so
+//!    every draw whose surrogate value falls there is simulated, and each such run checks the
+//!    surrogate that chose it (ε is twice the largest error any check found).
+//! 3. Repeat until no unsimulated draw lies within ε of a reported value. Then each reported
+//!    value is a simulated draw's, and every unsimulated draw lies, within ε, on the side of it
+//!    that its surrogate says, so the count of draws below it is the true count: the quantiles
+//!    and intervals are those of the plain sampler with the same seed.
+//!
+//! What it costs: the mean, sd and histogram use the surrogate's value for the unsimulated
+//! draws (the report says how many were simulated and the surrogate's largest observed error),
+//! and the equality with the plain sampler rests on the surrogate's error staying below ε where
+//! it was not checked. A draw that does not stop, or a band that takes more than half of the
+//! draws, sends the rest of the draws to full simulation.
+
+use super::uncertainty::{perturb, Factors, Uncertainty};
+use crate::engine::predict::{predict, Budget, EngineError};
+use crate::engine::scenario::Scenario;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// The margin ε is this many times the largest surrogate error observed (-).
+pub const MARGIN_PER_ERROR: f64 = 3.0;
+/// The smallest margin (ln distance, -): 0.02 %, above the integrator's noise at rtol ≤ 1e-5.
+pub const MARGIN_FLOOR: f64 = 2e-4;
+/// Share of the draws past which screening stops and simulates every draw (-).
+pub const MAX_SCREENED_SHARE: f64 = 0.5;
+/// Draws simulated to check the surrogate before it screens (besides its design).
+pub const CHECK_SAMPLES: usize = 16;
+/// Design draws per varying factor, at least [`DESIGN_MIN`].
+pub const DESIGN_PER_FACTOR: usize = 10;
+/// Fewest design draws.
+pub const DESIGN_MIN: usize = 12;
+/// Simulated draws past which the surrogate is no longer refitted (its dense solve grows as the
+/// cube of this).
+pub const MAX_CENTRES: usize = 400;
+/// Draws below which screening cannot pay for its design; every draw is simulated.
+pub const MIN_SCREENED_SAMPLES: usize = 100;
+
+/// How the draws become stopping distances.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheme {
+    /// Every draw simulated.
+    Plain,
+    /// Draws simulated where a surrogate cannot decide the quantiles (the default).
+    #[default]
+    Screened,
+}
+
+/// What the sampler did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct SamplingReport {
+    /// The scheme asked for.
+    pub scheme: Scheme,
+    /// Draws simulated (the nominal run is one more). With `plain`, all of them.
+    pub simulated: usize,
+    /// Largest |ln(simulated / surrogate)| over the simulated draws the surrogate was not fitted
+    /// to (-); null with `plain`, or when screening gave up.
+    pub surrogate_max_error_relative: Option<f64>,
+    /// The widest margin ε given to a draw left to the surrogate (-): twice the largest error per
+    /// unit of distance to the nearest simulated draw that any check found, times that draw's
+    /// distance; null with `plain`.
+    pub margin_relative: Option<f64>,
+}
+
+/// Each draw's stopping distance (m; `None`: did not stop) in draw order, whether it was
+/// simulated, and the report.
+#[derive(Clone, Debug)]
+pub struct Sampled {
+    /// Stopping distance of each draw: simulated where `simulated[i]`, else the surrogate's.
+    pub distances_m: Vec<Option<f64>>,
+    /// Whether draw i was simulated.
+    pub simulated: Vec<bool>,
+    /// What the sampler did.
+    pub report: SamplingReport,
+}
+
+impl Sampled {
+    /// Distances that were all simulated, under `scheme`.
+    pub fn simulated_all(distances_m: Vec<Option<f64>>, scheme: Scheme) -> Self {
+        let n = distances_m.len();
+        Self {
+            distances_m,
+            simulated: vec![true; n],
+            report: SamplingReport { scheme, simulated: n, surrogate_max_error_relative: None, margin_relative: None },
+        }
+    }
+}
+
+fn run_all(s: &Scenario, draws: &[Factors], idx: &[usize], budget: &Budget) -> Result<Vec<Option<f64>>, EngineError> {
+    idx.par_iter().map(|&i| predict(&perturb(s, &draws[i]), budget).map(|p| p.stopping_distance_m)).collect()
+}
+
+/// The draws of `u` turned into stopping distances by `u`'s scheme, with the quantiles at
+/// `ps` decided by simulated draws.
+pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Result<Sampled, EngineError> {
+    let n = u.samples;
+    let draws: Vec<Factors> = (0..n).map(|i| u.factors(i)).collect();
+    let all: Vec<usize> = (0..n).collect();
+    let plain = |scheme| Ok(Sampled::simulated_all(run_all(s, &draws, &all, budget)?, scheme));
+    let active = Active::of(u);
+    if u.scheme == Scheme::Plain || u.return_samples || n < MIN_SCREENED_SAMPLES {
+        return plain(u.scheme);
+    }
+    if active.dims() == 0 {
+        // Every draw is the nominal scenario, bit for bit: one run answers them all.
+        let d = run_all(s, &draws, &[0], budget)?[0];
+        return Ok(Sampled {
+            distances_m: vec![d; n],
+            simulated: vec![true; n],
+            report: SamplingReport {
+                scheme: u.scheme,
+                simulated: 1,
+                surrogate_max_error_relative: Some(0.0),
+                margin_relative: Some(0.0),
+            },
+        });
+    }
+    let x: Vec<Vec<f64>> = draws.iter().map(|f| active.features(f)).collect();
+    let design = maximin(&x, (DESIGN_PER_FACTOR * active.dims()).max(DESIGN_MIN).min(n));
+    let mut known: Vec<Option<Option<f64>>> = vec![None; n];
+    for (&i, d) in design.iter().zip(run_all(s, &draws, &design, budget)?) {
+        known[i] = Some(d);
+    }
+    let give_up = |known: &mut Vec<Option<Option<f64>>>| -> Result<Sampled, EngineError> {
+        let rest: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
+        for (&i, d) in rest.iter().zip(run_all(s, &draws, &rest, budget)?) {
+            known[i] = Some(d);
+        }
+        Ok(Sampled::simulated_all(known.iter().map(|k| k.flatten()).collect(), u.scheme))
+    };
+    if design.iter().any(|&i| known[i] == Some(None)) {
+        return give_up(&mut known);
+    }
+    // The surrogate of every simulated draw so far (all stopped: a draw that did not stop gives
+    // up screening), and its ln distance at every draw.
+    let fit = |known: &[Option<Option<f64>>], keep: Option<Surrogate>| -> Option<(Surrogate, Vec<f64>)> {
+        let idx: Vec<usize> = (0..n).filter(|&i| known[i].is_some()).collect();
+        let sur = match keep {
+            Some(k) if idx.len() > MAX_CENTRES => k,
+            _ => {
+                let xs: Vec<&[f64]> = idx.iter().map(|&i| x[i].as_slice()).collect();
+                let ys: Vec<f64> = idx.iter().map(|&i| known[i].flatten().map_or(f64::NAN, f64::ln)).collect();
+                Surrogate::fit(&xs, &ys)?
+            }
+        };
+        let est = x.iter().map(|xi| sur.eval(xi)).collect();
+        Some((sur, est))
+    };
+    let Some((mut surrogate, mut est)) = fit(&known, None) else { return give_up(&mut known) };
+    // The first check: draws the fit has not seen, the first of them by index (the draws are
+    // independent, so these are a random subset, where the design is corners and edges).
+    let mut next: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).take(CHECK_SAMPLES).collect();
+    let mut ranks: Vec<usize> = ps.iter().flat_map(|&p| decisive_ranks(n, p)).collect();
+    ranks.sort_unstable();
+    ranks.dedup();
+    // The surrogate's error grows with the distance to the nearest simulated draw (it
+    // interpolates those), so the margin does: ε_i = MARGIN_PER_ERROR·k·h_i, with k the largest
+    // error per distance any check found.
+    let spacing = |known: &[Option<Option<f64>>]| -> Vec<f64> {
+        let centres: Vec<&[f64]> = (0..n).filter(|&i| known[i].is_some()).map(|i| x[i].as_slice()).collect();
+        x.iter().map(|xi| centres.iter().map(|c| r3(xi, c).cbrt()).fold(f64::INFINITY, f64::min)).collect()
+    };
+    let mut h = spacing(&known);
+    let (mut max_err, mut per_distance, mut widest) = (0.0_f64, 0.0_f64, 0.0_f64);
+    while !next.is_empty() {
+        if (known.iter().filter(|k| k.is_some()).count() + next.len()) as f64 > MAX_SCREENED_SHARE * n as f64 {
+            return give_up(&mut known);
+        }
+        // Each run checks the surrogate that chose it, which had not seen it. The error bound
+        // is the largest any check found (a refitted surrogate is held to its predecessors':
+        // the latest round alone can be a few lucky draws).
+        for (&i, d) in next.iter().zip(run_all(s, &draws, &next, budget)?) {
+            let Some(d) = d else { return give_up(&mut known) };
+            known[i] = Some(Some(d));
+            let e = (d.ln() - est[i]).abs();
+            max_err = max_err.max(e);
+            per_distance = per_distance.max(e / h[i].max(f64::MIN_POSITIVE));
+        }
+        let Some(refit) = fit(&known, Some(surrogate)) else { return give_up(&mut known) };
+        (surrogate, est) = refit;
+        h = spacing(&known);
+        let margin = |i: usize| (MARGIN_PER_ERROR * per_distance * h[i]).max(MARGIN_FLOOR);
+        // ln distance for ranking: simulated where known, else the surrogate.
+        let mut order: Vec<f64> = (0..n).map(|i| known[i].flatten().map_or(est[i], f64::ln)).collect();
+        order.sort_by(f64::total_cmp);
+        let reported: Vec<f64> = ranks.iter().map(|&r| order[r - 1]).collect();
+        next = (0..n)
+            .filter(|&i| known[i].is_none() && reported.iter().any(|&v| (est[i] - v).abs() <= margin(i)))
+            .collect();
+        widest = (0..n).filter(|&i| known[i].is_none()).map(margin).fold(0.0, f64::max);
+    }
+    let simulated: Vec<bool> = known.iter().map(Option::is_some).collect();
+    Ok(Sampled {
+        distances_m: known.iter().zip(&est).map(|(k, &e)| k.unwrap_or(Some(e.exp()))).collect(),
+        report: SamplingReport {
+            scheme: u.scheme,
+            simulated: simulated.iter().filter(|&&b| b).count(),
+            surrogate_max_error_relative: Some(max_err),
+            margin_relative: Some(widest),
+        },
+        simulated,
+    })
+}
+
+/// The 1-based ranks whose values the p-quantile of n draws reports: its own, and its 95 %
+/// interval's ends where they exist.
+fn decisive_ranks(n: usize, p: f64) -> Vec<usize> {
+    let (l, u) = super::distribution::ci95_ranks(n, p);
+    let k = ((n as f64 * p).ceil() as usize).clamp(1, n);
+    [l, k, u].into_iter().filter(|r| (1..=n).contains(r)).collect()
+}
+
+/// The factors that vary, and their scales.
+struct Active {
+    /// (which factor, its relative sd).
+    factors: Vec<(usize, f64)>,
+}
+
+impl Active {
+    fn of(u: &Uncertainty) -> Self {
+        let sds = [u.adhesion_relative_sd, u.mass_relative_sd, u.brake_force_relative_sd, u.propagation_relative_sd];
+        Self { factors: sds.iter().copied().enumerate().filter(|&(_, sd)| sd > 0.0).collect() }
+    }
+    fn dims(&self) -> usize {
+        self.factors.len()
+    }
+    /// ln(factor)/sd of each varying factor: about the standard normal draw, O(1) for the fit.
+    fn features(&self, f: &Factors) -> Vec<f64> {
+        let all = [f.adhesion, f.mass, f.brake_force, f.propagation];
+        self.factors.iter().map(|&(j, sd)| all[j].ln() / sd).collect()
+    }
+}
+
+/// Greedy maximin: the draw nearest the centre, then repeatedly the draw farthest from those
+/// chosen, `m` in all; the design reaches the corners the tail quantiles live in.
+fn maximin(x: &[Vec<f64>], m: usize) -> Vec<usize> {
+    let d2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum::<f64>();
+    let origin = vec![0.0; x.first().map_or(0, Vec::len)];
+    let first = (0..x.len()).min_by(|&i, &j| d2(&x[i], &origin).total_cmp(&d2(&x[j], &origin)));
+    let Some(first) = first else { return Vec::new() };
+    let mut chosen = vec![first];
+    let mut nearest: Vec<f64> = x.iter().map(|xi| d2(xi, &x[first])).collect();
+    while chosen.len() < m {
+        let Some(far) = (0..x.len()).max_by(|&i, &j| nearest[i].total_cmp(&nearest[j])) else { break };
+        if nearest[far] <= 0.0 {
+            break;
+        }
+        chosen.push(far);
+        for (k, xi) in x.iter().enumerate() {
+            nearest[k] = nearest[k].min(d2(xi, &x[far]));
+        }
+    }
+    chosen
+}
+
+/// A polyharmonic spline: φ(r) = r³ on the simulated draws plus a linear polynomial,
+/// interpolating every simulated draw; it follows the kinks where one brake limit hands over to
+/// another better than a global polynomial does, and sharpens as draws are added near the
+/// reported values.
+struct Surrogate {
+    centres: Vec<Vec<f64>>,
+    weights: Vec<f64>,
+    /// Constant, then one slope per feature.
+    linear: Vec<f64>,
+}
+
+fn r3(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().powf(1.5)
+}
+
+impl Surrogate {
+    fn eval(&self, x: &[f64]) -> f64 {
+        let radial: f64 = self.centres.iter().zip(&self.weights).map(|(c, w)| w * r3(x, c)).sum();
+        radial + self.linear[0] + x.iter().zip(&self.linear[1..]).map(|(a, b)| a * b).sum::<f64>()
+    }
+
+    /// The interpolant of `y` at `x`; `None` when the system is singular (fewer draws in general
+    /// position than the linear part needs) or a value is not finite.
+    fn fit(x: &[&[f64]], y: &[f64]) -> Option<Self> {
+        let d = x.first()?.len();
+        let (m, q) = (x.len(), d + 1);
+        if m < q || y.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let t = m + q;
+        let mut a = vec![vec![0.0; t]; t];
+        for i in 0..m {
+            for j in 0..m {
+                a[i][j] = r3(x[i], x[j]);
+            }
+            a[i][m] = 1.0;
+            a[m][i] = 1.0;
+            for k in 0..d {
+                a[i][m + 1 + k] = x[i][k];
+                a[m + 1 + k][i] = x[i][k];
+            }
+        }
+        let mut r = y.to_vec();
+        r.resize(t, 0.0);
+        let c = solve(a, r)?;
+        Some(Self {
+            centres: x.iter().map(|v| v.to_vec()).collect(),
+            weights: c[..m].to_vec(),
+            linear: c[m..].to_vec(),
+        })
+    }
+}
+
+/// Solves A c = r by Gaussian elimination with partial pivoting; `None` if A is singular to
+/// working precision.
+fn solve(mut a: Vec<Vec<f64>>, mut r: Vec<f64>) -> Option<Vec<f64>> {
+    let t = r.len();
+    let scale = a.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs()));
+    for c in 0..t {
+        let p = (c..t).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[p][c].abs() <= 1e-12 * scale {
+            return None;
+        }
+        a.swap(c, p);
+        r.swap(c, p);
+        for i in c + 1..t {
+            let f = a[i][c] / a[c][c];
+            for k in c..t {
+                a[i][k] -= f * a[c][k];
+            }
+            r[i] -= f * r[c];
+        }
+    }
+    let mut c = vec![0.0; t];
+    for i in (0..t).rev() {
+        let s: f64 = (i + 1..t).map(|k| a[i][k] * c[k]).sum();
+        c[i] = (r[i] - s) / a[i][i];
+    }
+    Some(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn surrogate_interpolates_and_reproduces_a_linear_function() {
+        let pts: Vec<Vec<f64>> =
+            (0..30).map(|i| vec![(i as f64 * 0.37).sin() * 2.0, (i as f64 * 0.91).cos() * 2.5]).collect();
+        let x: Vec<&[f64]> = pts.iter().map(Vec::as_slice).collect();
+        let curved: Vec<f64> = pts.iter().map(|p| (p[0] - 0.3 * p[1]).abs() + p[1] * p[1]).collect();
+        let s = Surrogate::fit(&x, &curved).expect("well posed");
+        assert!(pts.iter().zip(&curved).all(|(p, y)| (s.eval(p) - y).abs() < 1e-8));
+        // The linear tail is reproduced exactly away from the centres too.
+        let linear: Vec<f64> = pts.iter().map(|p| 1.0 + 2.0 * p[0] - 0.5 * p[1]).collect();
+        let s = Surrogate::fit(&x, &linear).expect("well posed");
+        assert!((s.eval(&[0.4, -1.1]) - (1.0 + 0.8 + 0.55)).abs() < 1e-8);
+    }
+
+    #[test]
+    fn too_few_points_for_the_linear_part_is_no_fit() {
+        let pts = [[0.0, 1.0], [1.0, 0.0]];
+        let x: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
+        assert!(Surrogate::fit(&x, &[1.0, 2.0]).is_none());
+    }
+
+    #[test]
+    fn maximin_takes_the_centre_then_the_extremes() {
+        let x: Vec<Vec<f64>> = [-3.0, -1.0, 0.1, 0.5, 2.0, 2.9].iter().map(|&v| vec![v]).collect();
+        assert_eq!(maximin(&x, 3), vec![2, 0, 5]);
+    }
+
+    #[test]
+    fn decisive_ranks_are_the_quantile_and_its_interval() {
+        assert_eq!(decisive_ranks(100, 0.5), vec![40, 50, 61]);
+        // p = 0.99 of 100: no upper order statistic qualifies.
+        assert_eq!(decisive_ranks(100, 0.99).len(), 2);
+    }
+}
