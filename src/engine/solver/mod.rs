@@ -27,12 +27,11 @@ pub struct Jacobian {
 }
 
 impl Jacobian {
-    /// Starts a new evaluation: values are overwritten in the recorded order.
+    /// Starts a new evaluation: values are overwritten in the recorded order. They are not
+    /// cleared first: every entry of the pattern is written again by `add` (the count is
+    /// checked in `finish`), so clearing would only cost a pass over the array per step.
     pub fn begin(&mut self) {
         self.cursor = 0;
-        if self.recorded {
-            self.vals.iter_mut().for_each(|v| *v = 0.0);
-        }
     }
 
     /// Ends an evaluation; the first one fixes the pattern.

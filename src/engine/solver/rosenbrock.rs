@@ -79,15 +79,39 @@ mod rodas4 {
     pub const M: [f64; S] = [A51, A52, A53, A54, 1.0, 1.0];
 }
 
+/// Marks a triplet of the assembly list whose column is a position: it enters S times (hγ)²
+/// through P, the others times hγ.
+const POS_BIT: u32 = 1 << 31;
+
 /// Reusable buffers and the symbolic factorization for one system.
+///
+/// Everything that depends only on the Jacobian's pattern is laid out once here, so that a
+/// step's assembly, factorization and solves run over contiguous compressed arrays. Each
+/// stored value is still computed by the same operations in the same order as a scatter of
+/// the triplets in their recorded order, so the results are bit-for-bit those of that scheme.
 struct Work {
     lu: SparseLu,
-    /// For each Jacobian triplet, where it lands in S and whether it multiplies hγ (u column)
-    /// or (hγ)² (position column, through P).
-    target: Vec<(usize, bool)>,
-    diag: Vec<usize>,
-    /// Triplet indices with a position column (the Gp block), for Gp·rp.
-    pos_entries: Vec<usize>,
+    /// For each stored entry of S: its value before the Jacobian's terms (1 on the diagonal).
+    assembly_init: Vec<f64>,
+    /// For each stored entry of S, the range of `assembly_src` that lands there.
+    assembly_ptr: Vec<u32>,
+    /// Triplet indices in recorded order within each entry, `POS_BIT` set for a position column.
+    assembly_src: Vec<u32>,
+    /// The u-block row of each row of S in the elimination order.
+    order: Vec<usize>,
+    /// The Gp block (position columns) by row of S in the elimination order, each row's
+    /// triplets in recorded order: row i's entries are `gp_ptr[i]..gp_ptr[i + 1]`.
+    gp_ptr: Vec<u32>,
+    /// Triplet index of each Gp entry.
+    gp_src: Vec<u32>,
+    /// Position column of each Gp entry.
+    gp_col: Vec<u32>,
+    /// hγ times each Gp entry, refreshed with each factorization.
+    gp_scaled: Vec<f64>,
+    /// The hγ of the current factorization.
+    hd: f64,
+    /// The right-hand side and solution in the elimination order.
+    x: Vec<f64>,
     jac: Jacobian,
 }
 
@@ -100,45 +124,101 @@ impl Work {
         let entries = jac.rows.iter().zip(&jac.cols).map(|(&r, &c)| (r as usize, map(c as usize)));
         let order = sys.elimination_order();
         let lu = SparseLu::new(nu, entries.chain((0..nu).map(|i| (i, i))), &order);
-        let target = jac
+        let nnz = lu.nnz();
+        let mut assembly_init = vec![0.0; nnz];
+        for i in 0..nu {
+            assembly_init[lu.index_of(i, i).expect("the diagonal is in the pattern")] = 1.0;
+        }
+        // Bucket the triplets by stored entry; a stable bucket pass keeps the recorded order.
+        let target: Vec<usize> = jac
             .rows
             .iter()
             .zip(&jac.cols)
-            .map(|(&r, &c)| {
-                let c = c as usize;
-                let idx = lu.index_of(r as usize, map(c)).unwrap_or(usize::MAX);
-                (idx, c < np)
-            })
+            .map(|(&r, &c)| lu.index_of(r as usize, map(c as usize)).expect("every triplet is in the pattern"))
             .collect();
-        let diag = (0..nu).map(|i| lu.index_of(i, i).unwrap_or(usize::MAX)).collect();
-        let pos_entries = (0..jac.cols.len()).filter(|&k| (jac.cols[k] as usize) < np).collect();
-        Self { lu, target, diag, pos_entries, jac }
+        let mut counts = vec![0u32; nnz + 1];
+        for &p in &target {
+            counts[p + 1] += 1;
+        }
+        for p in 0..nnz {
+            counts[p + 1] += counts[p];
+        }
+        let assembly_ptr = counts.clone();
+        let mut assembly_src = vec![0u32; target.len()];
+        for (k, &p) in target.iter().enumerate() {
+            let flag = if (jac.cols[k] as usize) < np { POS_BIT } else { 0 };
+            assembly_src[counts[p] as usize] = k as u32 | flag;
+            counts[p] += 1;
+        }
+        let iperm = lu.iperm();
+        let mut gp_rows: Vec<Vec<u32>> = vec![Vec::new(); nu];
+        for k in 0..jac.cols.len() {
+            if (jac.cols[k] as usize) < np {
+                gp_rows[iperm[jac.rows[k] as usize]].push(k as u32);
+            }
+        }
+        let mut gp_ptr = vec![0u32];
+        let mut gp_src = Vec::new();
+        for row in &gp_rows {
+            gp_src.extend_from_slice(row);
+            gp_ptr.push(gp_src.len() as u32);
+        }
+        let gp_col = gp_src.iter().map(|&k| jac.cols[k as usize]).collect();
+        let gp_scaled = vec![0.0; gp_src.len()];
+        Self {
+            lu,
+            assembly_init,
+            assembly_ptr,
+            assembly_src,
+            order,
+            gp_ptr,
+            gp_src,
+            gp_col,
+            gp_scaled,
+            hd: 0.0,
+            x: vec![0.0; nu],
+            jac,
+        }
     }
 
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
     fn factor(&mut self, hd: f64) -> Result<(), String> {
+        let jv = &self.jac.vals;
+        let scales = [hd, hd * hd];
         let vals = self.lu.values_mut();
-        vals.iter_mut().for_each(|v| *v = 0.0);
-        for &d in &self.diag {
-            vals[d] = 1.0;
+        for (p, v) in vals.iter_mut().enumerate() {
+            let (a, b) = (self.assembly_ptr[p] as usize, self.assembly_ptr[p + 1] as usize);
+            let mut acc = self.assembly_init[p];
+            for &src in &self.assembly_src[a..b] {
+                acc -= scales[(src >> 31) as usize] * jv[(src & !POS_BIT) as usize];
+            }
+            *v = acc;
         }
-        for (k, &(idx, is_pos)) in self.target.iter().enumerate() {
-            let scale = if is_pos { hd * hd } else { hd };
-            vals[idx] -= scale * self.jac.vals[k];
+        for (g, &k) in self.gp_scaled.iter_mut().zip(&self.gp_src) {
+            *g = hd * jv[k as usize];
         }
+        self.hd = hd;
         self.lu.factor()
     }
 
-    /// Solves (I − hd·J) x = r in place for the full state, r = [rp; ru].
-    fn solve(&mut self, np: usize, rate: &[usize], hd: f64, r: &mut [f64], scratch: &mut [f64]) {
+    /// Solves (I − hd·J) x = r in place for the full state, r = [rp; ru], with the hd of the
+    /// last factorization.
+    fn solve(&mut self, np: usize, rate: &[usize], r: &mut [f64]) {
         let (rp, ru) = r.split_at_mut(np);
-        // ru += hd · Gp · rp
-        scratch.copy_from_slice(ru);
-        for &k in &self.pos_entries {
-            scratch[self.jac.rows[k] as usize] += hd * self.jac.vals[k] * rp[self.jac.cols[k] as usize];
+        // x = P·(ru + hd · Gp · rp), row by row in the elimination order.
+        for (i, xi) in self.x.iter_mut().enumerate() {
+            let (a, b) = (self.gp_ptr[i] as usize, self.gp_ptr[i + 1] as usize);
+            let mut acc = ru[self.order[i]];
+            for (&g, &c) in self.gp_scaled[a..b].iter().zip(&self.gp_col[a..b]) {
+                acc += g * rp[c as usize];
+            }
+            *xi = acc;
         }
-        self.lu.solve(scratch);
-        ru.copy_from_slice(scratch);
+        self.lu.solve_permuted(&mut self.x);
+        for (u, &k) in ru.iter_mut().zip(self.lu.iperm()) {
+            *u = self.x[k];
+        }
+        let hd = self.hd;
         for (j, &ri) in rate.iter().enumerate() {
             rp[j] += hd * ru[ri];
         }
@@ -153,20 +233,19 @@ struct Stages {
     f1: Vec<f64>,
     tv: Vec<f64>,
     ytmp: Vec<f64>,
-    scratch: Vec<f64>,
     err: Vec<f64>,
     /// RODAS4's stage increments (empty for the three-stage pair).
     ks: Vec<Vec<f64>>,
 }
 
 impl Stages {
-    fn new(n: usize, np: usize, scheme: Scheme) -> Self {
+    fn new(n: usize, scheme: Scheme) -> Self {
         let v = || vec![0.0; n];
         let ks = match scheme {
             Scheme::Rodas4 => (0..rodas4::S).map(|_| v()).collect(),
             Scheme::Ros23 => Vec::new(),
         };
-        Self { k1: v(), k2: v(), k3: v(), f1: v(), tv: v(), ytmp: v(), scratch: vec![0.0; n - np], err: v(), ks }
+        Self { k1: v(), k2: v(), k3: v(), f1: v(), tv: v(), ytmp: v(), err: v(), ks }
     }
 }
 
@@ -256,7 +335,7 @@ impl Method<'_> {
         }
         stats.lu_factorizations += 1;
         let time_dep = self.time_derivative(t, y, f0, h, &mut st.tv, stats);
-        let Stages { f1, tv, ytmp, scratch, ks, .. } = st;
+        let Stages { f1, tv, ytmp, ks, .. } = st;
         for i in 0..S {
             let (done, rest) = ks.split_at_mut(i);
             let k = &mut rest[0];
@@ -285,7 +364,7 @@ impl Method<'_> {
                 }
                 k[e] = if time_dep { r + ft * tv[e] } else { r };
             }
-            self.work.solve(self.np, &self.rate, hd, k, scratch);
+            self.work.solve(self.np, &self.rate, k);
         }
         ynew.copy_from_slice(y);
         for (kj, &m) in ks.iter().zip(&M) {
@@ -314,7 +393,7 @@ impl Method<'_> {
             return Err(SolveError::Failed { t_s: t, reason: e });
         }
         stats.lu_factorizations += 1;
-        let Stages { k1, k2, k3, f1, tv, ytmp, scratch, err, .. } = st;
+        let Stages { k1, k2, k3, f1, tv, ytmp, err, .. } = st;
         // T = ∂f/∂t by a forward difference, only where the model depends on time.
         let time_dep = self.sys.depends_on_time(t, t + h);
         if time_dep {
@@ -329,7 +408,7 @@ impl Method<'_> {
         for i in 0..n {
             k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
         }
-        self.work.solve(self.np, &self.rate, hd, k1, scratch);
+        self.work.solve(self.np, &self.rate, k1);
         // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
         for i in 0..n {
             ytmp[i] = y[i] + 0.5 * h * k1[i];
@@ -338,7 +417,7 @@ impl Method<'_> {
         for i in 0..n {
             k2[i] = f1[i] - k1[i];
         }
-        self.work.solve(self.np, &self.rate, hd, k2, scratch);
+        self.work.solve(self.np, &self.rate, k2);
         for i in 0..n {
             k2[i] += k1[i];
             ynew[i] = y[i] + h * k2[i];
@@ -350,7 +429,7 @@ impl Method<'_> {
         for i in 0..n {
             k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
         }
-        self.work.solve(self.np, &self.rate, hd, k3, scratch);
+        self.work.solve(self.np, &self.rate, k3);
         stats.rhs_evals += 2;
         for i in 0..n {
             err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
@@ -461,7 +540,7 @@ pub fn integrate_with(
         Scheme::Ros23 => 0.8,
     };
 
-    let mut stages = Stages::new(n, np, scheme);
+    let mut stages = Stages::new(n, scheme);
     // Stage vectors of the trace samples' steps, made when the first sample is asked for.
     let mut sample_stages: Option<Stages> = None;
     let mut sample_f = vec![0.0; n];
@@ -546,7 +625,7 @@ pub fn integrate_with(
             let flow = {
                 let mut resampler = Resampler {
                     method: &mut method,
-                    stages: sample_stages.get_or_insert_with(|| Stages::new(n, np, scheme)),
+                    stages: sample_stages.get_or_insert_with(|| Stages::new(n, scheme)),
                     f_end: &mut sample_f,
                     t0: t,
                     y0: &y,

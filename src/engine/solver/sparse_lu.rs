@@ -15,13 +15,17 @@ pub struct SparseLu {
     iperm: Vec<usize>,
     /// Row starts of the permuted, filled pattern (CSR).
     row_ptr: Vec<usize>,
-    /// Column indices (permuted), sorted within each row.
-    cols: Vec<usize>,
+    /// Column indices (permuted), sorted within each row; 32 bits to halve the index traffic
+    /// of the factorization and the solves.
+    cols: Vec<u32>,
     /// Index of the diagonal entry in each row.
     diag: Vec<usize>,
+    /// For each row i and each k in its L part (in order), where each entry of U's row k lands
+    /// in row i, as offsets from the row's start: the elimination then updates the stored
+    /// values in place instead of scattering each row into a dense buffer and back.
+    fill_targets: Vec<u32>,
     /// Matrix values, then factor values after `factor`.
     vals: Vec<f64>,
-    work: Vec<f64>,
     tmp: Vec<f64>,
 }
 
@@ -72,19 +76,41 @@ impl SparseLu {
             }
         }
         let mut row_ptr = Vec::with_capacity(n + 1);
-        let mut cols = Vec::new();
+        let mut cols: Vec<u32> = Vec::new();
         let mut diag = Vec::with_capacity(n);
         row_ptr.push(0);
         for i in 0..n {
             lower[i].sort_unstable();
-            cols.extend_from_slice(&lower[i]);
+            cols.extend(lower[i].iter().map(|&c| c as u32));
             diag.push(cols.len());
-            cols.push(i);
-            cols.extend_from_slice(&upper[i]);
+            cols.push(i as u32);
+            cols.extend(upper[i].iter().map(|&c| c as u32));
             row_ptr.push(cols.len());
         }
+        let mut fill_targets = Vec::new();
+        for i in 0..n {
+            let (s, d, e) = (row_ptr[i], diag[i], row_ptr[i + 1]);
+            let row = &cols[s..e];
+            for &k in &cols[s..d] {
+                let k = k as usize;
+                for &c in &cols[diag[k] + 1..row_ptr[k + 1]] {
+                    let at = row.binary_search(&c).expect("the fill closes every elimination update");
+                    fill_targets.push(at as u32);
+                }
+            }
+        }
         let nnz = cols.len();
-        Self { n, iperm, row_ptr, cols, diag, vals: vec![0.0; nnz], work: vec![0.0; n], tmp: vec![0.0; n] }
+        Self { n, iperm, row_ptr, cols, diag, fill_targets, vals: vec![0.0; nnz], tmp: vec![0.0; n] }
+    }
+
+    /// Number of stored entries (the filled pattern).
+    pub fn nnz(&self) -> usize {
+        self.vals.len()
+    }
+
+    /// Old index → position in the elimination order.
+    pub fn iperm(&self) -> &[usize] {
+        &self.iperm
     }
 
     /// Dimension.
@@ -94,7 +120,7 @@ impl SparseLu {
 
     /// Storage index of old entry (r, c), if it is in the pattern.
     pub fn index_of(&self, r: usize, c: usize) -> Option<usize> {
-        let (i, j) = (self.iperm[r], self.iperm[c]);
+        let (i, j) = (self.iperm[r], self.iperm[c] as u32);
         let row = &self.cols[self.row_ptr[i]..self.row_ptr[i + 1]];
         row.binary_search(&j).ok().map(|p| self.row_ptr[i] + p)
     }
@@ -105,28 +131,30 @@ impl SparseLu {
     }
 
     /// Factors in place. Fails on a zero or non-finite pivot.
+    ///
+    /// The same operations in the same order as a row-by-row elimination through a dense
+    /// work row (row i's entries updated by U's rows k in increasing k), so the factors are
+    /// bit-for-bit those of that scheme.
     pub fn factor(&mut self) -> Result<(), String> {
-        let (row_ptr, cols, diag, work) = (&self.row_ptr, &self.cols, &self.diag, &mut self.work);
+        let (row_ptr, cols, diag) = (&self.row_ptr, &self.cols, &self.diag);
+        let mut next_target = 0usize;
         for i in 0..self.n {
             let (s, d, e) = (row_ptr[i], diag[i], row_ptr[i + 1]);
-            for (&c, &v) in cols[s..e].iter().zip(&self.vals[s..e]) {
-                work[c] = v;
-            }
-            // Rows above i are final: read them while eliminating row i in `work`.
-            let vals = &self.vals;
-            for &k in &cols[s..d] {
-                let l = work[k] / vals[diag[k]];
-                work[k] = l;
+            // Rows above i are final: read them while eliminating row i in place.
+            let (done, rest) = self.vals.split_at_mut(s);
+            let row = &mut rest[..e - s];
+            for p in 0..d - s {
+                let k = cols[s + p] as usize;
+                let l = row[p] / done[diag[k]];
+                row[p] = l;
                 let (ks, ke) = (diag[k] + 1, row_ptr[k + 1]);
-                for (&c, &u) in cols[ks..ke].iter().zip(&vals[ks..ke]) {
-                    work[c] -= l * u;
+                let targets = &self.fill_targets[next_target..next_target + (ke - ks)];
+                next_target += ke - ks;
+                for (&at, &u) in targets.iter().zip(&done[ks..ke]) {
+                    row[at as usize] -= l * u;
                 }
             }
-            for (v, &c) in self.vals[s..e].iter_mut().zip(&cols[s..e]) {
-                *v = work[c];
-                work[c] = 0.0;
-            }
-            let p = self.vals[d];
+            let p = row[d - s];
             if p == 0.0 || !p.is_finite() {
                 return Err(format!("zero or non-finite pivot {p} in row {i}"));
             }
@@ -136,23 +164,30 @@ impl SparseLu {
 
     /// Solves A x = b in place (old indices) after `factor`.
     pub fn solve(&mut self, b: &mut [f64]) {
-        let x = &mut self.tmp;
+        let mut x = std::mem::take(&mut self.tmp);
         for (&k, &bo) in self.iperm.iter().zip(b.iter()) {
             x[k] = bo;
         }
+        self.solve_permuted(&mut x);
+        for (&k, bo) in self.iperm.iter().zip(b.iter_mut()) {
+            *bo = x[k];
+        }
+        self.tmp = x;
+    }
+
+    /// Solves A x = b in place with b and x in the elimination order (`x[iperm[i]]` is old
+    /// component i), for callers that build the right-hand side there directly.
+    pub fn solve_permuted(&self, x: &mut [f64]) {
         let (row_ptr, cols, diag, vals) = (&self.row_ptr, &self.cols, &self.diag, &self.vals);
         for i in 0..self.n {
             let (s, d) = (row_ptr[i], diag[i]);
-            let acc: f64 = cols[s..d].iter().zip(&vals[s..d]).map(|(&c, &v)| v * x[c]).sum();
+            let acc: f64 = cols[s..d].iter().zip(&vals[s..d]).map(|(&c, &v)| v * x[c as usize]).sum();
             x[i] -= acc;
         }
         for i in (0..self.n).rev() {
             let (d, e) = (diag[i], row_ptr[i + 1]);
-            let acc: f64 = cols[d + 1..e].iter().zip(&vals[d + 1..e]).map(|(&c, &v)| v * x[c]).sum();
+            let acc: f64 = cols[d + 1..e].iter().zip(&vals[d + 1..e]).map(|(&c, &v)| v * x[c as usize]).sum();
             x[i] = (x[i] - acc) / vals[d];
-        }
-        for (&k, bo) in self.iperm.iter().zip(b.iter_mut()) {
-            *bo = x[k];
         }
     }
 }
