@@ -79,29 +79,24 @@ mod rodas4 {
     pub const M: [f64; S] = [A51, A52, A53, A54, 1.0, 1.0];
 }
 
+/// Marks a triplet whose column is a position: it enters S times (hγ)² through P, the others
+/// times hγ.
+const POS_BIT: u32 = 1 << 31;
+
 /// Reusable buffers and the symbolic factorization for one system.
 ///
-/// Everything that depends only on the Jacobian's pattern is laid out once here, and the
-/// Jacobian's values are gathered into that layout once per evaluation, so that each
-/// factorization runs over contiguous arrays without a branch per entry. Each stored value
-/// is still computed by the same operations in the same order as a scatter of the triplets
-/// in their recorded order into a cleared matrix, so the results are bit-for-bit those of
-/// that scheme.
+/// Everything that depends only on the Jacobian's pattern is laid out once here, so that a
+/// step's assembly, factorization and solves run over compact precomputed index arrays. Each
+/// stored value is still computed by the same operations in the same order as before
+/// (the triplets subtracted in recorded order from a cleared matrix with a unit diagonal),
+/// so the results are bit-for-bit those of that scheme.
 struct Work {
     lu: SparseLu,
     /// For each stored entry of S: its value before the Jacobian's terms (1 on the diagonal).
     assembly_init: Vec<f64>,
-    /// The triplets as they are subtracted from S: level by level (each entry's first
-    /// triplet, then each entry's second, ...), so that every entry receives its terms in
-    /// recorded order; within a level an entry appears at most once, so each level is split
-    /// into its u columns (times hγ) and its position columns (times (hγ)²).
-    assembly_src: Vec<u32>,
-    /// The entry of S each of `assembly_src` lands in.
-    assembly_dst: Vec<u32>,
-    /// Consecutive runs of `assembly_src` (end, whether a position column, so times (hγ)²).
-    assembly_runs: Vec<(usize, bool)>,
-    /// The value of each of `assembly_src` in the current Jacobian.
-    assembly_val: Vec<f64>,
+    /// For each Jacobian triplet, the entry of S it lands in, with `POS_BIT` set for a
+    /// position column.
+    target: Vec<u32>,
     /// The u-block row of each row of S in the elimination order.
     order: Vec<usize>,
     /// The Gp block (position columns) by row of S in the elimination order, each row's
@@ -111,12 +106,8 @@ struct Work {
     gp_src: Vec<u32>,
     /// Position column of each Gp entry.
     gp_col: Vec<u32>,
-    /// Each Gp entry's value in the current Jacobian.
-    gp_val: Vec<f64>,
     /// hγ times each Gp entry, refreshed with each factorization.
     gp_scaled: Vec<f64>,
-    /// Whether the `*_val` arrays hold the current Jacobian's values.
-    gathered: bool,
     /// The hγ of the current factorization.
     hd: f64,
     /// The right-hand side and solution in the elimination order.
@@ -133,32 +124,20 @@ impl Work {
         let entries = jac.rows.iter().zip(&jac.cols).map(|(&r, &c)| (r as usize, map(c as usize)));
         let order = sys.elimination_order();
         let lu = SparseLu::new(nu, entries.chain((0..nu).map(|i| (i, i))), &order);
-        let nnz = lu.nnz();
-        let mut assembly_init = vec![0.0; nnz];
+        assert!(lu.nnz() < POS_BIT as usize, "the factor's pattern must leave the flag bit free");
+        let mut assembly_init = vec![0.0; lu.nnz()];
         for i in 0..nu {
             assembly_init[lu.index_of(i, i).expect("the diagonal is in the pattern")] = 1.0;
         }
-        // Each entry's triplets in recorded order, then dealt out level by level.
-        let mut by_entry: Vec<Vec<u32>> = vec![Vec::new(); nnz];
-        for (k, (&r, &c)) in jac.rows.iter().zip(&jac.cols).enumerate() {
-            let p = lu.index_of(r as usize, map(c as usize)).expect("every triplet is in the pattern");
-            by_entry[p].push(k as u32);
-        }
-        let depth = by_entry.iter().map(Vec::len).max().unwrap_or(0);
-        let (mut assembly_src, mut assembly_dst, mut assembly_runs) = (Vec::new(), Vec::new(), Vec::new());
-        for level in 0..depth {
-            for is_pos in [false, true] {
-                for (p, v) in by_entry.iter().enumerate() {
-                    if let Some(&k) = v.get(level) {
-                        if ((jac.cols[k as usize] as usize) < np) == is_pos {
-                            assembly_src.push(k);
-                            assembly_dst.push(p as u32);
-                        }
-                    }
-                }
-                assembly_runs.push((assembly_src.len(), is_pos));
-            }
-        }
+        let target = jac
+            .rows
+            .iter()
+            .zip(&jac.cols)
+            .map(|(&r, &c)| {
+                let p = lu.index_of(r as usize, map(c as usize)).expect("every triplet is in the pattern");
+                p as u32 | if (c as usize) < np { POS_BIT } else { 0 }
+            })
+            .collect();
         let iperm = lu.iperm();
         let mut gp_rows: Vec<Vec<u32>> = vec![Vec::new(); nu];
         for k in 0..jac.cols.len() {
@@ -174,63 +153,32 @@ impl Work {
         }
         let gp_col = gp_src.iter().map(|&k| jac.cols[k as usize]).collect();
         let n_gp = gp_src.len();
-        let n_src = assembly_src.len();
         Self {
             lu,
             assembly_init,
-            assembly_src,
-            assembly_dst,
-            assembly_runs,
-            assembly_val: vec![0.0; n_src],
+            target,
             order,
             gp_ptr,
             gp_src,
             gp_col,
-            gp_val: vec![0.0; n_gp],
             gp_scaled: vec![0.0; n_gp],
-            gathered: false,
             hd: 0.0,
             x: vec![0.0; nu],
             jac,
         }
     }
 
-    /// The Jacobian, for a new evaluation or a swap: the gathered values are stale after it.
-    fn jacobian_mut(&mut self) -> &mut Jacobian {
-        self.gathered = false;
-        &mut self.jac
-    }
-
-    /// Gathers the Jacobian's values into the assembly's and the Schur product's layouts.
-    fn gather(&mut self) {
-        let jv = &self.jac.vals;
-        for (v, &k) in self.assembly_val.iter_mut().zip(&self.assembly_src) {
-            *v = jv[k as usize];
-        }
-        for (v, &k) in self.gp_val.iter_mut().zip(&self.gp_src) {
-            *v = jv[k as usize];
-        }
-        self.gathered = true;
-    }
-
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
     fn factor(&mut self, hd: f64) -> Result<(), String> {
-        if !self.gathered {
-            self.gather();
-        }
-        let hd2 = hd * hd;
+        let jv = &self.jac.vals;
+        let scales = [hd, hd * hd];
         let vals = self.lu.values_mut();
         vals.copy_from_slice(&self.assembly_init);
-        let mut start = 0;
-        for &(end, is_pos) in &self.assembly_runs {
-            let scale = if is_pos { hd2 } else { hd };
-            for (&p, &j) in self.assembly_dst[start..end].iter().zip(&self.assembly_val[start..end]) {
-                vals[p as usize] -= scale * j;
-            }
-            start = end;
+        for (&t, &j) in self.target.iter().zip(jv) {
+            vals[(t & !POS_BIT) as usize] -= scales[(t >> 31) as usize] * j;
         }
-        for (g, &j) in self.gp_scaled.iter_mut().zip(&self.gp_val) {
-            *g = hd * j;
+        for (g, &k) in self.gp_scaled.iter_mut().zip(&self.gp_src) {
+            *g = hd * jv[k as usize];
         }
         self.hd = hd;
         self.lu.factor()
@@ -631,10 +579,9 @@ pub fn integrate_with(
         }
         if !have_jac {
             // The Jacobian pass also yields f(t, y), the same value FSAL carried over.
-            let jac = method.work.jacobian_mut();
-            jac.begin();
-            eval_full(sys, &method.rate, t, &y, &mut f0, Some(&mut *jac));
-            jac.finish();
+            method.work.jac.begin();
+            eval_full(sys, &method.rate, t, &y, &mut f0, Some(&mut method.work.jac));
+            method.work.jac.finish();
             stats.jacobian_evals += 1;
             stats.rhs_evals += 1;
             have_jac = true;
@@ -699,7 +646,7 @@ pub fn integrate_with(
             }
             have_jac = next_jac_ready;
             if next_jac_ready {
-                std::mem::swap(method.work.jacobian_mut(), &mut jac_next);
+                std::mem::swap(&mut method.work.jac, &mut jac_next);
             }
             if flow == Flow::Stop {
                 return Ok(stats);
