@@ -232,4 +232,64 @@ mod tests {
             assert!((b[i] - x_true[i]).abs() < 1e-12, "{i}: {} vs {}", b[i], x_true[i]);
         }
     }
+    /// The elimination through a dense work row that `factor` replaced, on the same pattern.
+    fn factor_through_work_row(lu: &SparseLu, vals: &mut [f64]) {
+        let mut work = vec![0.0; lu.n];
+        for i in 0..lu.n {
+            let (s, d, e) = (lu.row_ptr[i], lu.diag[i], lu.row_ptr[i + 1]);
+            for p in s..e {
+                work[lu.cols[p] as usize] = vals[p];
+            }
+            for p in s..d {
+                let k = lu.cols[p] as usize;
+                let l = work[k] / vals[lu.diag[k]];
+                work[k] = l;
+                for q in lu.diag[k] + 1..lu.row_ptr[k + 1] {
+                    work[lu.cols[q] as usize] -= l * vals[q];
+                }
+            }
+            for p in s..e {
+                vals[p] = work[lu.cols[p] as usize];
+                work[lu.cols[p] as usize] = 0.0;
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_factors_are_bitwise_those_of_the_work_row_elimination() {
+        let mut seed = 987654321u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for trial in 0..20 {
+            let n = 5 + trial * 3;
+            // A random sparse pattern with a dominant diagonal and a random elimination order.
+            let mut entries = Vec::new();
+            for i in 0..n {
+                for j in 0..n {
+                    if i != j && rnd() < 0.15 {
+                        entries.push((i, j, rnd() - 0.5));
+                    }
+                }
+                entries.push((i, i, n as f64 + rnd()));
+            }
+            let mut order: Vec<usize> = (0..n).collect();
+            for k in (1..n).rev() {
+                order.swap(k, (rnd() * (k + 1) as f64) as usize % (k + 1));
+            }
+            let mut lu = SparseLu::new(n, entries.iter().map(|&(i, j, _)| (i, j)), &order);
+            for &(i, j, v) in &entries {
+                let p = lu.index_of(i, j).unwrap();
+                lu.values_mut()[p] = v;
+            }
+            let mut reference = lu.vals.clone();
+            factor_through_work_row(&lu, &mut reference);
+            lu.factor().unwrap();
+            let fill = lu.nnz() - entries.len();
+            for (p, (a, b)) in lu.vals.iter().zip(&reference).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "trial {trial} (n {n}, fill {fill}), entry {p}: {a} vs {b}");
+            }
+        }
+    }
 }
