@@ -6,7 +6,7 @@
 //! `tests/data/solver-bits.json` holds the values as serde writes them (the shortest decimal
 //! that reads back to the same f64, so equality of the text is equality of the bits). It was
 //! written by the code before that work and passes unchanged after it. Floating-point results
-//! can differ with another libm or compiler: regenerate deliberately on purpose with
+//! can differ with another libm or compiler: regenerate deliberately with
 //! `UPDATE_SNAPSHOTS=1 cargo test --release --test solver_bits` and say why in the commit.
 
 mod common;
