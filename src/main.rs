@@ -61,6 +61,13 @@ enum Study {
         #[arg(long, default_value = "study-out")]
         out: PathBuf,
     },
+    /// What a PTC enforcement asks of a 50-car air-braked train: the stop-location distribution
+    /// with its quantiles, the braking curve to a target with its warning and enforcement points.
+    Ptc {
+        /// Output directory for Markdown and SVG files.
+        #[arg(long, default_value = "study-out")]
+        out: PathBuf,
+    },
     /// The N/S_T calibration of chapter 5.3.2 by ramping torque to slip: table and Figures 5.5–5.9.
     Calibrate {
         /// Output directory for CSV and SVG files.
@@ -180,6 +187,13 @@ fn main() -> ExitCode {
         Command::Serve { config, bind } => run_serve(config, bind),
         Command::Openapi => write_stdout(&openapi_pretty_json()),
         Command::Study { which: Study::Airbrake { out } } => match ptc_brake::study::airbrake::run(&out) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Study { which: Study::Ptc { out } } => match ptc_brake::study::ptc::run(&out) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -278,32 +278,54 @@ fn enforcement_arithmetic() {
     assert!(to_20 < stop && to_20 > 0.3 * stop, "{to_20} vs {stop}");
 }
 
-/// The accuracy goal, measured not in the default suite (about 21,000 simulations of the
-/// 4-car MRAC stop, minutes on 2 cores): `cargo test --release --test ptc -- --ignored`. The P95
-/// of 1,000 screened samples (the default scheme) against a 20,000-sample plain Monte Carlo
-/// reference of the same distributions (another seed), within 1 %, and the reference inside the
-/// 1,000-sample interval.
-#[test]
-#[ignore = "minutes: 21,000 simulations"]
-fn p95_of_1000_samples_is_within_one_percent_of_a_20000_sample_reference() {
-    let text = include_str!("../examples/requests/mrac-ac-four-cars-uncertain.json");
-    let mut s = common::scenario(&serde_json::from_str(text).expect("example"));
+/// The accuracy goal, measured not in the default suite (about 20,000 simulations a
+/// train, minutes on 2 cores): `cargo test --release --test ptc -- --ignored`. The P95 of 1,000
+/// screened samples (the default scheme) against a 20,000-sample plain Monte Carlo reference of
+/// the same distributions (another seed), within 1 %, and the reference inside the 1,000-sample
+/// interval.
+fn p95_against_a_20000_sample_reference(text: &str, fidelity: Option<&str>) {
+    let mut request: serde_json::Value = serde_json::from_str(text).expect("example");
+    if let Some(f) = fidelity {
+        request["model"]["fidelity"] = f.into();
+    }
+    let mut s = common::scenario(&request);
     let base = s.uncertainty.take().expect("the example is uncertain");
     let p95 = |samples: usize, seed: u64| {
         let scheme = if samples > 1000 { Scheme::Plain } else { Scheme::Screened };
         let u = Uncertainty { samples, seed, confidence: vec![0.95], scheme, ..base.clone() };
         let s = Scenario { uncertainty: Some(u), ..s.clone() };
         let t0 = std::time::Instant::now();
-        let q = predict(&s, &Budget::unlimited()).expect("runs").distribution.expect("sampled").quantiles[0].clone();
-        eprintln!("{samples} samples: P95 {:?} in {:.2} s", q, t0.elapsed().as_secs_f64());
-        q
+        let d = predict(&s, &Budget::unlimited()).expect("runs").distribution.expect("sampled");
+        eprintln!(
+            "{samples} samples: P95 {:?}, {:?}, in {:.2} s",
+            d.quantiles[0],
+            d.sampling,
+            t0.elapsed().as_secs_f64()
+        );
+        d.quantiles[0].clone()
     };
     let reference = p95(20_000, 1_000_003).stopping_distance_m.expect("stops");
     let q = p95(1000, 7);
     let got = q.stopping_distance_m.expect("stops");
+    eprintln!("P95 {got} against the reference {reference}: {:+.3} %", 100.0 * (got / reference - 1.0));
     assert!((got - reference).abs() <= 0.01 * reference, "{got} vs {reference}");
     let [lo, hi] = q.ci95_m;
     assert!(lo.is_none_or(|lo| lo <= reference) && hi.is_none_or(|hi| reference <= hi), "{q:?} vs {reference}");
+}
+
+#[test]
+#[ignore = "minutes: 21,000 simulations"]
+fn p95_of_the_four_car_mrac_stop_is_within_one_percent_of_a_20000_sample_reference() {
+    p95_against_a_20000_sample_reference(include_str!("../examples/requests/mrac-ac-four-cars-uncertain.json"), None);
+}
+
+#[test]
+#[ignore = "minutes: 21,000 simulations"]
+fn p95_of_the_fifty_car_air_braked_stop_is_within_one_percent_of_a_20000_sample_reference() {
+    p95_against_a_20000_sample_reference(
+        include_str!("../examples/requests/airbrake-50-uncertain.json"),
+        Some("reduced"),
+    );
 }
 
 /// The screened sampler against the plain one on the same draws: both schemes' quantiles and

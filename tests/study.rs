@@ -139,3 +139,45 @@ fn study_airbrake_keeps_the_orderings_and_the_docs_table() {
         "docs/study.md's air-brake table is stale: copy the study's airbrake_summary.md and its figures"
     );
 }
+
+/// `study ptc` writes its figures, its quantiles are ordered inside their intervals, the
+/// braking curve starts later for lower speeds and the P95 curve brakes earlier than the
+/// nominal one, and docs/study.md quotes its summary as the study writes it today.
+#[test]
+fn study_ptc_orders_its_answers_and_keeps_the_docs_table() {
+    // In process, not through the binary: the study runs thousands of simulations, once.
+    let out = unique_dir("study-ptc").join("out");
+    let o = ptc_brake::study::ptc::run_all().unwrap();
+    ptc_brake::study::ptc::write(&out, &o).unwrap();
+    for f in ["fig_ptc_stop_histogram.svg", "fig_ptc_braking_curve.svg"] {
+        let svg = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("<text"), "{f}");
+    }
+    let d = o.stop.distribution.as_ref().unwrap();
+    let stops: Vec<f64> = d.quantiles.iter().map(|q| q.stopping_distance_m.unwrap()).collect();
+    assert!(stops.windows(2).all(|w| w[0] < w[1]), "quantiles in order: {stops:?}");
+    for q in &d.quantiles {
+        let (lo, hi) = (q.ci95_m[0].unwrap(), q.ci95_m[1].unwrap_or(f64::INFINITY));
+        assert!(lo <= q.stopping_distance_m.unwrap() && q.stopping_distance_m.unwrap() <= hi, "{q:?}");
+    }
+    assert!(d.sampling.simulated < d.samples / 4, "screening simulated {} of {}", d.sampling.simulated, d.samples);
+    let starts = |a: &ptc_brake::engine::ptc::enforcement::Answer| -> Vec<f64> {
+        a.curve.iter().map(|c| c.braking_start_m.unwrap()).collect()
+    };
+    let (p95, nominal) = (starts(&o.confident), starts(&o.nominal));
+    assert!(p95.windows(2).all(|w| w[0] > w[1]), "a faster train must start braking earlier: {p95:?}");
+    assert!(p95.iter().zip(&nominal).skip(1).all(|(a, b)| a < b), "P95 {p95:?} brakes before nominal {nominal:?}");
+
+    let table = std::fs::read_to_string(out.join("ptc_summary.md")).unwrap();
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/study.md")).unwrap();
+    let quoted = doc
+        .split("<!-- ptc-summary -->\n")
+        .nth(1)
+        .and_then(|rest| rest.split("<!-- /ptc-summary -->").next())
+        .expect("docs/study.md has the ptc-summary markers");
+    assert_eq!(
+        quoted.trim(),
+        table.trim(),
+        "docs/study.md's PTC tables are stale: copy the study's ptc_summary.md and its figures"
+    );
+}

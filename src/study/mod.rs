@@ -7,6 +7,7 @@ pub mod checks;
 pub mod compare;
 pub mod figures;
 pub mod plot;
+pub mod ptc;
 pub mod report;
 pub mod runner;
 pub mod seed;

@@ -333,12 +333,14 @@ fn solve(mut a: Vec<Vec<f64>>, mut r: Vec<f64>) -> Option<Vec<f64>> {
         }
         a.swap(c, p);
         r.swap(c, p);
-        for i in c + 1..t {
-            let f = a[i][c] / a[c][c];
-            for k in c..t {
-                a[i][k] -= f * a[c][k];
+        let (top, below) = a.split_at_mut(c + 1);
+        let pivot = &top[c];
+        for (i, row) in below.iter_mut().enumerate() {
+            let f = row[c] / pivot[c];
+            for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *x -= f * p;
             }
-            r[i] -= f * r[c];
+            r[c + 1 + i] -= f * r[c];
         }
     }
     let mut c = vec![0.0; t];
