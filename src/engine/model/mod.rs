@@ -5,6 +5,7 @@
 pub mod environment;
 pub mod forces;
 pub mod full;
+pub mod lumped;
 pub mod reduced;
 
 use super::solver::System;

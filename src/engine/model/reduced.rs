@@ -1,13 +1,14 @@
 //! Reduced fidelity: one longitudinal degree of freedom per vehicle, for long consists.
 //!
-//! Each vehicle is a point mass carrying its wheelsets' spin inertia (I/r² per axle) and its
-//! static axle loads. Wheel spin is quasi-static: the creep force on an axle balances its brake
-//! torque, `2|F_cr|·r0 = τ`, up to the adhesion limit μN where the wheel slides. Couplers,
-//! resistances, brakes and μ follow the same laws as the full model.
+//! Each vehicle is a [`Lumped`] point mass carrying its wheelsets' spin inertia and its static
+//! axle loads, with quasi-static wheel spin; the locomotives' dynamic brakes and their
+//! controllers' reference models are this file's. Couplers, resistances, brakes and μ follow
+//! the same laws as the full model.
 
 use super::environment::Environment;
 use super::forces::Sink;
-use super::{ControllerObservation, Observation, TrainModel};
+use super::lumped::{tau_for, Cols, DynamicBrake, Lumped};
+use super::{ControllerObservation, Observation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
@@ -33,11 +34,8 @@ pub struct ReducedModel {
     /// true F_cr/(μN) at which the reading equals a given value (see [`Reading`]).
     reading: Vec<Option<Reading>>,
     cars: Vec<VehicleParams>,
-    x0: Vec<f64>,
-    m_eff: Vec<f64>,
-    n0: Vec<f64>,
-    w_ws_t: Vec<f64>,
-    drag: Vec<f64>,
+    /// Every vehicle's lumped constants.
+    lumped: Vec<Lumped>,
     rate: Vec<usize>,
     /// Adhesion, track, couplers, resistance, contact: what the full model reads too.
     env: Environment,
@@ -94,11 +92,13 @@ impl ReducedModel {
             mrac,
             reading,
             cars: s.vehicles.clone(),
-            x0: s.vehicle_centres_m(),
-            m_eff: s.vehicles.iter().map(|v| v.effective_mass_kg()).collect(),
-            n0: s.vehicles.iter().map(|v| v.static_axle_load_n(GRAVITY_MPS2)).collect(),
-            w_ws_t: s.vehicles.iter().map(Environment::wheelset_mass_t).collect(),
-            drag: s.vehicles.iter().map(|v| Environment::drag_ns2_per_m2(s, v)).collect(),
+            lumped: s
+                .vehicles
+                .iter()
+                .zip(s.vehicle_centres_m())
+                .enumerate()
+                .map(|(i, (v, x0))| Lumped::of(s, i, v, x0))
+                .collect(),
             rate: (0..np).collect(),
             env,
             scenario: s.clone(),
@@ -121,58 +121,24 @@ impl ReducedModel {
         }
     }
 
-    /// Air-brake torque at speed v (N·m) and d/dv.
-    fn air(&self, v: f64) -> (f64, f64) {
-        match &self.scenario.braking.air_brake {
-            Some(ab) => {
-                let (a, d) = ab.schedule(v);
-                let th = (v / self.env.eps_coulomb_mps).tanh();
-                (a * th, d * th + a * (1.0 - th * th) / self.env.eps_coulomb_mps)
-            }
-            None => (0.0, 0.0),
-        }
-    }
-
-    /// Shoe retarding force of one of vehicle i's wheelsets at the rail (N) and d/dv: the wheel
-    /// rolls, so its tread moves at v; smoothed through standstill like the seed's torque.
-    fn shoe(&self, i: usize, t: f64, v: f64) -> (f64, f64) {
-        let fn_n = self.env.shoe_normal_n(i, t);
-        if fn_n <= 0.0 {
-            return (0.0, 0.0);
-        }
-        let (ret, dret) = self.env.air[i].retarding_n(fn_n, v.abs());
-        let th = (v / self.env.eps_coulomb_mps).tanh();
-        (ret * th, dret * v.signum() * th + ret * (1.0 - th * th) / self.env.eps_coulomb_mps)
-    }
-
     fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
         let n = self.cars.len();
         let np = n + self.n_ctrl;
         let app = self.scenario.braking.application.factor(t);
+        let ds = &self.scenario.model.disturbances;
+        // A lumped vehicle's energy terms; the reduced model keeps no audit.
+        let mut power = WorkTerms::default();
         for i in 0..n {
             let p = &self.cars[i];
+            let lv = &self.lumped[i];
             let (x, v) = (y[i], y[np + i]);
-            let m = self.m_eff[i];
             let r0 = p.wheel_radius_m;
-            let nax = p.axles();
-            let ad = self.env.adhesion.at(t, self.x0[i] + x, v);
-            // Of the chapter-6 disturbances the reduced model has counterparts for the normal
-            // load (the adhesion cap), the braking torque and the couplers; creepage and primary
-            // suspension have no state here.
-            let ds = &self.scenario.model.disturbances;
-            let f_n = disturbance::factor(ds, Target::NormalLoad, t);
-            let f_tq = disturbance::factor(ds, Target::BrakingTorque, t);
-            let cap = ad.mu * self.n0[i] * f_n;
-            let (air_t, dair) = self.air(v);
-            let (shoe_f, dshoe) = self.shoe(i, t, v);
-            // Every friction brake as a force at the rail (N) and d/dv: what the dynamic brake
-            // is blended with.
-            let (fric_f, dfric) = (air_t / r0 + shoe_f, dair / r0 + dshoe);
-            // Dynamic brake per axle as a force at the rail (N) with partials in v, x and y_m.
-            let (mut dyn_f, mut dyn_dv, mut dyn_dx, mut dyn_dym) = (0.0, 0.0, 0.0, 0.0);
+            let w = lv.wheel(&self.scenario, &self.env, t, x, v);
+            let cap = w.cap_n;
+            let mut dynb = DynamicBrake { extra_col: self.ctrl_of[i].map(|c| n + c), ..DynamicBrake::default() };
             if p.kind == VehicleKind::Locomotive {
                 let (avail, davail) = self.available(v, r0);
-                let (avail, davail) = (f_tq * avail, f_tq * davail);
+                let (avail, davail) = (w.torque_factor * avail, w.torque_factor * davail);
                 match (self.ctrl_of[i], &self.mrac) {
                     (Some(k), Some(mp)) => {
                         let (ym, ymd) = (y[n + k], y[np + n + k]);
@@ -189,48 +155,31 @@ impl ReducedModel {
                         // the table, y_p = y_m is reached at the true F_cr/(μN) `yt`.
                         let (yt, dyt) = self.reading[i].as_ref().map_or((ym, 1.0), |r| r.true_at(ym));
                         let eps = CORNER * cap;
-                        let (want, dw_t, _) = smax(yt * cap - fric_f, 0.0, eps);
+                        let n_scaled = w.load_factor * lv.n0_n;
+                        let (want, dw_t, _) = smax(yt * cap - w.friction_n, 0.0, eps);
                         let (f, d_want, d_motor) = smin(want, avail / r0, eps);
-                        dyn_f = f;
-                        dyn_dym = d_want * dw_t * cap * dyt;
-                        dyn_dv = d_want * dw_t * (yt * f_n * self.n0[i] * ad.d_speed - dfric) + d_motor * davail / r0;
-                        dyn_dx = d_want * dw_t * yt * f_n * self.n0[i] * ad.d_position;
+                        dynb.force_n = f;
+                        dynb.d_extra = d_want * dw_t * cap * dyt;
+                        dynb.d_v =
+                            d_want * dw_t * (yt * n_scaled * w.mu.d_speed - w.d_friction) + d_motor * davail / r0;
+                        dynb.d_x = d_want * dw_t * yt * n_scaled * w.mu.d_position;
                     }
                     _ => match self.scenario.braking.control {
                         Control::TorqueRamp { rate_nm_per_s } => {
-                            dyn_f = rate_nm_per_s * (t - self.scenario.braking.application.delay_s).max(0.0) / r0;
+                            dynb.force_n =
+                                rate_nm_per_s * (t - self.scenario.braking.application.delay_s).max(0.0) / r0;
                         }
                         _ => {
                             let cmd = app * self.scenario.braking.control.notch_fraction().unwrap_or(0.0);
-                            dyn_f = cmd * avail / r0;
-                            dyn_dv = cmd * davail / r0;
+                            dynb.force_n = cmd * avail / r0;
+                            dynb.d_v = cmd * davail / r0;
                         }
                     },
                 }
             }
-            let demand = dyn_f + fric_f;
-            // Quasi-static spin: the axle's creep force carries the brake up to μN; beyond, the
-            // wheel locks and slides at the sliding creep force μN, whatever the shoe presses.
-            let (f_axle, df_v, df_x, df_ym) = if demand.abs() < cap {
-                (demand, dyn_dv + dfric, dyn_dx, dyn_dym)
-            } else {
-                let sg = demand.signum();
-                (cap * sg, f_n * self.n0[i] * ad.d_speed * sg, f_n * self.n0[i] * ad.d_position * sg, 0.0)
-            };
-            let (frr, dfrr) = self.env.rolling.force(self.w_ws_t[i], v, self.env.eps_coulomb_mps);
-            let fd = self.drag[i] * v * v.abs();
-            let dfd = 2.0 * self.drag[i] * v.abs();
-            let k = nax as f64;
-            let ym_col = self.ctrl_of[i].map(|c| n + c).unwrap_or(i);
-            sink.apply(
-                &[(i, -1.0 / m)],
-                k * (f_axle + frr) + fd,
-                &[(np + i, k * (df_v + dfrr) + dfd), (i, k * df_x), (ym_col, k * df_ym)],
-            );
-            if !self.env.level {
-                let (f, df) = self.env.track.force_at(self.x0[i] + x, p.total_mass_kg(), GRAVITY_MPS2);
-                sink.apply(&[(i, -1.0 / m)], f, &[(i, df)]);
-            }
+            let cols = Cols { x: i, v: np + i, row: i };
+            lv.apply(&self.env, t, cols, y, &w, &dynb, sink, &mut power, obs.as_deref_mut());
+            let m = lv.m_eff_kg;
             if i + 1 < n {
                 let mut cp = self.env.coupler.force(x - y[i + 1], v - y[np + i + 1]);
                 let fc = disturbance::factor(ds, Target::CouplerStiffnessAndDamping, t);
@@ -238,7 +187,7 @@ impl ReducedModel {
                 cp.d_disp *= fc;
                 cp.d_rate *= fc;
                 sink.apply(
-                    &[(i, -1.0 / m), (i + 1, 1.0 / self.m_eff[i + 1])],
+                    &[(i, -1.0 / m), (i + 1, 1.0 / self.lumped[i + 1].m_eff_kg)],
                     cp.force_n,
                     &[(i, cp.d_disp), (i + 1, -cp.d_disp), (np + i, cp.d_rate), (np + i + 1, -cp.d_rate)],
                 );
@@ -247,22 +196,9 @@ impl ReducedModel {
                 }
             }
             if let Some(o) = obs.as_deref_mut() {
+                let demand = dynb.force_n + w.friction_n;
                 let fnorm = if cap > 0.0 { (demand.abs() / cap).min(1.0) } else { 0.0 };
-                let xi = if fnorm >= 1.0 { 1.0 } else { self.creepage_for(fnorm, 0.5 * self.n0[i], ad.mu) };
-                let dyn_t = dyn_f * r0;
-                for q in 0..nax {
-                    o.normalized_creep[i][q] = fnorm;
-                    o.creepage[i][q] = xi;
-                    o.axle_load_n[i][q] = self.n0[i];
-                    o.axle_speed_mps[i][q] = v;
-                    o.mu[i][q] = ad.mu;
-                    o.dynamic_torque_nm[i][q] = dyn_t;
-                    o.air_torque_nm[i][q] = air_t + shoe_f * r0;
-                }
-                o.shoe_force_n += k * shoe_f.min(cap);
-                if let Some(c) = o.cylinder_kpa.get_mut(i) {
-                    *c = self.env.cylinder_kpa(i, t);
-                }
+                let dyn_t = dynb.force_n * r0;
                 if let (Some(k), Some(mp)) = (self.ctrl_of[i], &self.mrac) {
                     let ym = y[n + k];
                     let (measured, ratio) = match &self.reading[i] {
@@ -297,18 +233,6 @@ impl ReducedModel {
                 }
             }
         }
-    }
-
-    /// Creepage that gives a normalized creep force `fnorm` on a wheel: Kalker's f inverted by
-    /// Newton's method (f is increasing and concave on [0, 1]), then τ = kξ/(μN) solved for ξ.
-    fn creepage_for(&self, fnorm: f64, wheel_load: f64, mu: f64) -> f64 {
-        if fnorm <= 0.0 {
-            return 0.0;
-        }
-        let tau = tau_for(fnorm);
-        let c = wheel_load.max(1.0).cbrt();
-        let k = self.env.ellipse.creep_stiffness_per_load23 * c * c;
-        tau * mu * wheel_load / k
     }
 }
 
@@ -374,27 +298,6 @@ impl Reading {
         }
         self.pairs.eval(m)
     }
-}
-
-/// Kalker's τ at a normalized creep force f (f inverted by Newton's method from below: f is
-/// increasing and concave on [0, 1], so the iterates rise monotonically to the root).
-fn tau_for(fnorm: f64) -> f64 {
-    if fnorm <= 0.0 {
-        return 0.0;
-    }
-    let mut tau = (fnorm / (0.75 * std::f64::consts::PI)).min(1.0);
-    for _ in 0..30 {
-        let (f, df) = normalized_creep(tau);
-        if df <= 0.0 {
-            break;
-        }
-        let step = (fnorm - f) / df;
-        tau = (tau + step).min(1.0);
-        if step.abs() < 1e-12 {
-            break;
-        }
-    }
-    tau
 }
 
 impl System for ReducedModel {
@@ -467,7 +370,7 @@ impl TrainModel for ReducedModel {
         o.front_position_m = y[0];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
-        o.kinetic_energy_j = (0..n).map(|i| 0.5 * self.m_eff[i] * y[np + i] * y[np + i]).sum();
+        o.kinetic_energy_j = (0..n).map(|i| self.lumped[i].kinetic_energy_j(y[np + i])).sum();
     }
     fn momentum_weights(&self) -> &[(usize, f64)] {
         &self.momentum
@@ -476,7 +379,7 @@ impl TrainModel for ReducedModel {
         0
     }
     fn holding_n(&self, t: f64, y: &[f64]) -> (f64, f64) {
-        let centres: Vec<f64> = self.x0.iter().zip(y).map(|(x0, x)| x0 + x).collect();
+        let centres: Vec<f64> = self.lumped.iter().zip(y).map(|(l, x)| l.x0_m + x).collect();
         self.env.holding_n(&self.cars, t, &centres)
     }
     fn axle_counts(&self) -> Vec<usize> {

@@ -1,0 +1,260 @@
+//! The lumped vehicle: one x and one v, its wheelsets' spin inertia carried as I/r² per axle,
+//! quasi-static wheel spin. The reduced model ([`super::reduced`]) is a train of them; the
+//! hybrid fidelity of the full model ([`super::full`]) lumps every vehicle but the locomotives.
+//!
+//! Quasi-static spin: the creep force on an axle balances its brake torque, `2|F_cr|·r0 = τ`,
+//! up to the adhesion limit μN where the wheel slides at the sliding creep force μN.
+
+use super::environment::Environment;
+use super::forces::Sink;
+use super::{Observation, WorkTerms};
+use crate::engine::adhesion::AdhesionAt;
+use crate::engine::contact::normalized_creep;
+use crate::engine::disturbance::{self, Target};
+use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
+use crate::engine::vehicle::VehicleParams;
+
+/// One lumped vehicle's constants.
+#[derive(Clone, Debug)]
+pub struct Lumped {
+    /// Place in the consist, front first (its air brake is `Environment::air[index]`).
+    pub index: usize,
+    /// Initial track position of the vehicle's centre (m).
+    pub x0_m: f64,
+    /// Mass with the wheelsets' spin inertia, I/r² per axle (kg).
+    pub m_eff_kg: f64,
+    /// Total mass (kg), for the grade.
+    pub mass_kg: f64,
+    /// Static normal load of each axle (N).
+    pub n0_n: f64,
+    /// Static mass on each wheelset for the Davis formula (t).
+    pub w_ws_t: f64,
+    /// Aerodynamic coefficient D (N·s²/m²), zero without drag.
+    pub drag: f64,
+    /// Wheel radius (m).
+    pub r0_m: f64,
+    /// Number of axles.
+    pub axles: usize,
+}
+
+/// Where a lumped vehicle sits: the columns of its x and v in y and the row of v in the u block.
+#[derive(Clone, Copy, Debug)]
+pub struct Cols {
+    /// Column of x in y.
+    pub x: usize,
+    /// Column of v in y.
+    pub v: usize,
+    /// Row of v̇ in the u block.
+    pub row: usize,
+}
+
+/// What one axle of a lumped vehicle meets at speed v: μ, the adhesion cap, and the friction
+/// brakes as a force at the rail.
+#[derive(Clone, Copy, Debug)]
+pub struct Wheel {
+    /// μ under the vehicle with its partials.
+    pub mu: AdhesionAt,
+    /// Chapter-6 factor on the normal load (-).
+    pub load_factor: f64,
+    /// Chapter-6 factor on braking torques (-).
+    pub torque_factor: f64,
+    /// Adhesion limit μN of one axle (N).
+    pub cap_n: f64,
+    /// The seed's air-brake torque on one axle (N·m).
+    pub air_nm: f64,
+    /// The shoes' retarding force on one axle at the rail (N).
+    pub shoe_n: f64,
+    /// Every friction brake of one axle as a force at the rail (N) and its d/dv (N·s/m).
+    pub friction_n: f64,
+    /// d(friction_n)/dv (N·s/m).
+    pub d_friction: f64,
+}
+
+/// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
+/// column (a reference model's y_m); zero on wagons.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DynamicBrake {
+    /// Force at the rail (N).
+    pub force_n: f64,
+    /// ∂/∂v (N·s/m).
+    pub d_v: f64,
+    /// ∂/∂x (N/m).
+    pub d_x: f64,
+    /// ∂/∂y at column `extra_col` (N).
+    pub d_extra: f64,
+    /// The column of `d_extra`; the vehicle's x when there is none, so the Jacobian's pattern
+    /// does not depend on the controller.
+    pub extra_col: Option<usize>,
+}
+
+impl Lumped {
+    /// Vehicle i of a scenario whose centre starts at `x0_m`.
+    pub fn of(s: &Scenario, i: usize, v: &VehicleParams, x0_m: f64) -> Self {
+        Self {
+            index: i,
+            x0_m,
+            m_eff_kg: v.effective_mass_kg(),
+            mass_kg: v.total_mass_kg(),
+            n0_n: v.static_axle_load_n(GRAVITY_MPS2),
+            w_ws_t: Environment::wheelset_mass_t(v),
+            drag: Environment::drag_ns2_per_m2(s, v),
+            r0_m: v.wheel_radius_m,
+            axles: v.axles(),
+        }
+    }
+
+    /// The seed's air-brake torque at speed v (N·m) and d/dv.
+    fn air(s: &Scenario, env: &Environment, v: f64) -> (f64, f64) {
+        match &s.braking.air_brake {
+            Some(ab) => {
+                let (a, d) = ab.schedule(v);
+                let th = (v / env.eps_coulomb_mps).tanh();
+                (a * th, d * th + a * (1.0 - th * th) / env.eps_coulomb_mps)
+            }
+            None => (0.0, 0.0),
+        }
+    }
+
+    /// Shoe retarding force of one wheelset at the rail (N) and d/dv: the wheel rolls, so its
+    /// tread moves at v; smoothed through standstill like the seed's torque.
+    fn shoe(&self, env: &Environment, t: f64, v: f64) -> (f64, f64) {
+        let fn_n = env.shoe_normal_n(self.index, t);
+        if fn_n <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let (ret, dret) = env.air[self.index].retarding_n(fn_n, v.abs());
+        let th = (v / env.eps_coulomb_mps).tanh();
+        (ret * th, dret * v.signum() * th + ret * (1.0 - th * th) / env.eps_coulomb_mps)
+    }
+
+    /// What an axle meets at time t, displacement x and speed v.
+    pub fn wheel(&self, s: &Scenario, env: &Environment, t: f64, x: f64, v: f64) -> Wheel {
+        let mu = env.adhesion.at(t, self.x0_m + x, v);
+        // Of the chapter-6 disturbances a lumped vehicle has counterparts for the normal load
+        // (the adhesion cap), the braking torque and the couplers; creepage and primary
+        // suspension have no state here.
+        let ds = &s.model.disturbances;
+        let load_factor = disturbance::factor(ds, Target::NormalLoad, t);
+        let torque_factor = disturbance::factor(ds, Target::BrakingTorque, t);
+        let (air_nm, dair) = Self::air(s, env, v);
+        let (shoe_n, dshoe) = self.shoe(env, t, v);
+        Wheel {
+            mu,
+            load_factor,
+            torque_factor,
+            cap_n: mu.mu * self.n0_n * load_factor,
+            air_nm,
+            shoe_n,
+            friction_n: air_nm / self.r0_m + shoe_n,
+            d_friction: dair / self.r0_m + dshoe,
+        }
+    }
+
+    /// Applies the vehicle's own forces to its v row: every axle's creep force (carrying the
+    /// brakes up to μN), rolling resistance, drag and grade; adds their power to `power` and,
+    /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply(
+        &self,
+        env: &Environment,
+        t: f64,
+        at: Cols,
+        y: &[f64],
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+        obs: Option<&mut Observation>,
+    ) {
+        let (x, v) = (y[at.x], y[at.v]);
+        let m = self.m_eff_kg;
+        let demand = dynb.force_n + w.friction_n;
+        let cap = w.cap_n;
+        let n_scaled = w.load_factor * self.n0_n;
+        let sliding = demand.abs() >= cap;
+        let (f_axle, df_v, df_x, df_extra) = if !sliding {
+            (demand, dynb.d_v + w.d_friction, dynb.d_x, dynb.d_extra)
+        } else {
+            let sg = demand.signum();
+            (cap * sg, n_scaled * w.mu.d_speed * sg, n_scaled * w.mu.d_position * sg, 0.0)
+        };
+        let (frr, dfrr) = env.rolling.force(self.w_ws_t, v, env.eps_coulomb_mps);
+        let fd = self.drag * v * v.abs();
+        let dfd = 2.0 * self.drag * v.abs();
+        let k = self.axles as f64;
+        sink.apply(
+            &[(at.row, -1.0 / m)],
+            k * (f_axle + frr) + fd,
+            &[(at.v, k * (df_v + dfrr) + dfd), (at.x, k * df_x), (dynb.extra_col.unwrap_or(at.x), k * df_extra)],
+        );
+        // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
+        // sliding one's is the creep's.
+        if sliding {
+            power.creep_j += k * f_axle * v;
+        } else {
+            power.brakes_j += k * f_axle * v;
+        }
+        power.resistance_j += (k * frr + fd) * v;
+        if !env.level {
+            let (f, df) = env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2);
+            sink.apply(&[(at.row, -1.0 / m)], f, &[(at.x, df)]);
+            power.resistance_j += f * v;
+        }
+        if let Some(o) = obs {
+            let i = self.index;
+            let fnorm = if cap > 0.0 { (demand.abs() / cap).min(1.0) } else { 0.0 };
+            let xi = if fnorm >= 1.0 { 1.0 } else { creepage_for(env, fnorm, 0.5 * self.n0_n, w.mu.mu) };
+            for q in 0..self.axles {
+                o.normalized_creep[i][q] = fnorm;
+                o.creepage[i][q] = xi;
+                o.axle_load_n[i][q] = self.n0_n;
+                o.axle_speed_mps[i][q] = v;
+                o.mu[i][q] = w.mu.mu;
+                o.dynamic_torque_nm[i][q] = dynb.force_n * self.r0_m;
+                o.air_torque_nm[i][q] = w.air_nm + w.shoe_n * self.r0_m;
+            }
+            o.shoe_force_n += k * w.shoe_n.min(cap);
+            if let Some(c) = o.cylinder_kpa.get_mut(i) {
+                *c = env.cylinder_kpa(i, t);
+            }
+        }
+    }
+
+    /// Kinetic energy with the wheel spin (J) at speed v.
+    pub fn kinetic_energy_j(&self, v: f64) -> f64 {
+        0.5 * self.m_eff_kg * v * v
+    }
+}
+
+/// Creepage that gives a normalized creep force `fnorm` on a wheel: Kalker's f inverted, then
+/// τ = kξ/(μN) solved for ξ.
+fn creepage_for(env: &Environment, fnorm: f64, wheel_load: f64, mu: f64) -> f64 {
+    if fnorm <= 0.0 {
+        return 0.0;
+    }
+    let tau = tau_for(fnorm);
+    let c = wheel_load.max(1.0).cbrt();
+    let k = env.ellipse.creep_stiffness_per_load23 * c * c;
+    tau * mu * wheel_load / k
+}
+
+/// Kalker's τ at a normalized creep force f (f inverted by Newton's method from below: f is
+/// increasing and concave on [0, 1], so the iterates rise monotonically to the root).
+pub(super) fn tau_for(fnorm: f64) -> f64 {
+    if fnorm <= 0.0 {
+        return 0.0;
+    }
+    let mut tau = (fnorm / (0.75 * std::f64::consts::PI)).min(1.0);
+    for _ in 0..30 {
+        let (f, df) = normalized_creep(tau);
+        if df <= 0.0 {
+            break;
+        }
+        let step = (fnorm - f) / df;
+        tau = (tau + step).min(1.0);
+        if step.abs() < 1e-12 {
+            break;
+        }
+    }
+    tau
+}
