@@ -74,6 +74,9 @@ pub enum Fidelity {
     Full,
     /// One degree of freedom per vehicle with quasi-static wheel spin, for long consists.
     Reduced,
+    /// The locomotives (motors, controllers, wheel-slip dynamics) as in `Full`, every other
+    /// vehicle lumped as in `Reduced`, coupled by the same coupler law.
+    Hybrid,
 }
 
 /// Integrator.

@@ -68,6 +68,8 @@ super::mirror_enum! {
         Full,
         /// One degree of freedom per vehicle.
         Reduced,
+        /// Locomotives multibody, every other vehicle with one degree of freedom.
+        Hybrid,
     }
 }
 
@@ -154,7 +156,7 @@ fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Dist
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
-    /// `full` (default) or `reduced`.
+    /// `full` (default), `reduced`, or `hybrid` (locomotives multibody, wagons reduced).
     pub fidelity: Option<FidelitySpec>,
     /// Coupler law.
     pub coupler: Option<CouplerSpec>,

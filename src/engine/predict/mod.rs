@@ -80,7 +80,7 @@ pub fn predict(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError>
         return Ok(p);
     }
     match s.model.fidelity {
-        Fidelity::Full => run(&FullModel::new(s), s, budget),
+        Fidelity::Full | Fidelity::Hybrid => run(&FullModel::new(s), s, budget),
         Fidelity::Reduced => run(&ReducedModel::new(s), s, budget),
     }
 }

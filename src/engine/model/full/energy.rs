@@ -11,6 +11,14 @@ impl FullModel {
             let p = &c.p;
             let pos = |j: usize| y[c.p_off + j];
             let vel = |j: usize| y[np + c.u_off + j];
+            if i + 1 < self.cars.len() {
+                let d = &self.cars[i + 1];
+                pe += self.env.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
+            }
+            if let Some(l) = &c.lumped {
+                ke += l.kinetic_energy_j(vel(XC));
+                continue;
+            }
             ke += 0.5 * p.carbody_mass_kg * (vel(XC).powi(2) + vel(ZC).powi(2))
                 + 0.5 * p.carbody_pitch_inertia_kgm2 * vel(TC).powi(2);
             for b in 0..2 {
@@ -29,10 +37,6 @@ impl FullModel {
             for q in 0..c.nws {
                 ke += 0.5 * p.wheelset_mass_kg * vel(xw(q)).powi(2)
                     + 0.5 * p.wheelset_inertia_kgm2 * y[np + c.u_off + c.om(q)].powi(2);
-            }
-            if i + 1 < self.cars.len() {
-                let d = &self.cars[i + 1];
-                pe += self.env.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
             }
         }
         (ke, pe)

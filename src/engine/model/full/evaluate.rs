@@ -3,6 +3,7 @@
 //! is the order of the Jacobian's entries, fixed by the first evaluation.
 
 use super::super::forces::Sink;
+use super::super::lumped::{Cols, DynamicBrake, Lumped};
 use super::super::{Observation, WorkTerms};
 use super::{tb, xb, xw, zb, Car, CtrlOut, FullModel, TC, XC, ZC};
 use crate::engine::brakes::MotorKind;
@@ -76,6 +77,13 @@ impl FullModel {
         }
         for (i, c) in self.cars.iter().enumerate() {
             let at = At { c, np: self.n_pos, y };
+            if let Some(l) = &c.lumped {
+                self.lumped_vehicle(&at, l, i, t, sink, &mut power, obs.as_deref_mut());
+                if i + 1 < self.cars.len() {
+                    self.coupler_to_next(&at, i, t, sink, &mut power, obs.as_deref_mut());
+                }
+                continue;
+            }
             let springs = Springs::of(&c.p, self.dist(Target::PrimarySuspension, t));
             let k = c.p.axles_per_bogie;
             for b in 0..2 {
@@ -99,6 +107,33 @@ impl FullModel {
             sink.dudt[a + 1] += power.resistance_j;
             sink.dudt[a + 2] += power.creep_j;
             sink.dudt[a + 3] += power.dampers_j;
+        }
+    }
+
+    /// A lumped vehicle under hybrid fidelity: no dynamic brake (only locomotives have one, and
+    /// they stay multibody), the friction brakes carried by quasi-static spin.
+    #[allow(clippy::too_many_arguments)]
+    fn lumped_vehicle(
+        &self,
+        at: &At,
+        l: &Lumped,
+        i: usize,
+        t: f64,
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+        mut obs: Option<&mut Observation>,
+    ) {
+        let (x, v) = (at.pos(XC), at.vel(XC));
+        let w = l.wheel(&self.scenario, &self.env, t, x, v);
+        let cols = Cols { x: at.p(XC), v: at.u(XC), row: at.r(XC) };
+        l.apply(&self.env, t, cols, at.y, &w, &DynamicBrake::default(), sink, power, obs.as_deref_mut());
+        if let (Some(o), 0) = (obs, i) {
+            // A wagon at the front: no motor, as the multibody wagon reports it.
+            let b = &self.scenario.braking;
+            match b.motor {
+                MotorKind::Dc => o.motor_current_a = Some(0.0),
+                MotorKind::Ac => o.excitation_frequency_hz = Some(b.ac.excitation_frequency_hz(0.0, v / l.r0_m)),
+            }
         }
     }
 
@@ -265,7 +300,6 @@ impl FullModel {
         power: &mut WorkTerms,
         obs: Option<&mut Observation>,
     ) {
-        let p = &at.c.p;
         let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
         let d = at.pos(XC) - next.pos(XC);
         let dd = at.vel(XC) - next.vel(XC);
@@ -279,14 +313,26 @@ impl FullModel {
             cp.damper_power_w *= fc;
             cp.elastic_energy_j *= fc;
         }
-        let dp = &next.c.p;
+        // The coupler pulls a multibody vehicle's carbody and pitches it at h4; a lumped one it
+        // pulls whole.
+        let mut targets = [(0usize, 0.0); 4];
+        let mut n_t = 0;
+        for (side, sign) in [(at, -1.0), (&next, 1.0)] {
+            let p = &side.c.p;
+            match &side.c.lumped {
+                Some(l) => {
+                    targets[n_t] = (side.r(XC), sign / l.m_eff_kg);
+                    n_t += 1;
+                }
+                None => {
+                    targets[n_t] = (side.r(XC), sign / p.carbody_mass_kg);
+                    targets[n_t + 1] = (side.r(TC), -sign * p.coupler_height_m / p.carbody_pitch_inertia_kgm2);
+                    n_t += 2;
+                }
+            }
+        }
         sink.apply(
-            &[
-                (at.r(XC), -1.0 / p.carbody_mass_kg),
-                (at.r(TC), p.coupler_height_m / p.carbody_pitch_inertia_kgm2),
-                (next.r(XC), 1.0 / dp.carbody_mass_kg),
-                (next.r(TC), -dp.coupler_height_m / dp.carbody_pitch_inertia_kgm2),
-            ],
+            &targets[..n_t],
             cp.force_n,
             &[(at.p(XC), cp.d_disp), (next.p(XC), -cp.d_disp), (at.u(XC), cp.d_rate), (next.u(XC), -cp.d_rate)],
         );

@@ -3,10 +3,11 @@
 //! audit; and every constant a run needs fixed once.
 
 use super::super::environment::Environment;
+use super::super::lumped::Lumped;
 use super::{xb, xw, Car, Ctrl, FullModel, Law, AUDIT, XC};
 use crate::engine::control::calibration::CalibrationCurve;
 use crate::engine::control::{Arrangement, MracParams, PidParams};
-use crate::engine::scenario::{Control, Scenario, GRAVITY_MPS2};
+use crate::engine::scenario::{Control, Fidelity, Scenario, GRAVITY_MPS2};
 use crate::engine::vehicle::VehicleKind;
 
 impl FullModel {
@@ -15,7 +16,7 @@ impl FullModel {
         let centres = s.vehicle_centres_m();
         let mut cars = Vec::with_capacity(s.vehicles.len());
         let (mut p_off, mut u_off) = (0, 0);
-        for (v, &x0) in s.vehicles.iter().zip(&centres) {
+        for (i, (v, &x0)) in s.vehicles.iter().zip(&centres).enumerate() {
             let nws = v.axles();
             let car = Car {
                 p: v.clone(),
@@ -27,9 +28,11 @@ impl FullModel {
                 w_ws_t: Environment::wheelset_mass_t(v),
                 drag: Environment::drag_ns2_per_m2(s, v),
                 ctrl: vec![None; nws],
+                lumped: (s.model.fidelity == Fidelity::Hybrid && v.kind != VehicleKind::Locomotive)
+                    .then(|| Lumped::of(s, i, v, x0)),
             };
-            p_off += 9 + nws;
-            u_off += 9 + 2 * nws;
+            p_off += car.np();
+            u_off += car.nu();
             cars.push(car);
         }
         let mut ctrls = Vec::new();
@@ -85,6 +88,10 @@ impl FullModel {
         let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();
         for c in &cars {
             let base = n_pos + c.u_off;
+            if c.lumped.is_some() {
+                momentum.push((base + XC, c.p.total_mass_kg() / total));
+                continue;
+            }
             momentum.push((base + XC, c.p.carbody_mass_kg / total));
             for b in 0..2 {
                 momentum.push((base + xb(b), c.p.bogie_mass_kg / total));

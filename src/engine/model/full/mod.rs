@@ -28,6 +28,7 @@ mod system;
 mod tests;
 
 use super::environment::Environment;
+use super::lumped::Lumped;
 use super::ControllerObservation;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::contact::CreepForce;
@@ -80,6 +81,9 @@ struct Car {
     drag: f64,
     /// The controller commanding each axle's dynamic brake, if closed loop.
     ctrl: Vec<Option<usize>>,
+    /// Under hybrid fidelity, the vehicle as one lumped body: its x and v at local index XC,
+    /// none of the multibody's states.
+    lumped: Option<Lumped>,
 }
 
 /// The closed-loop law every controller runs.
@@ -142,8 +146,21 @@ struct CtrlOut {
 }
 
 impl Car {
+    /// Position states of the vehicle.
     fn np(&self) -> usize {
-        9 + self.nws
+        if self.lumped.is_some() {
+            1
+        } else {
+            9 + self.nws
+        }
+    }
+    /// Rate states of the vehicle.
+    fn nu(&self) -> usize {
+        if self.lumped.is_some() {
+            1
+        } else {
+            9 + 2 * self.nws
+        }
     }
     fn om(&self, q: usize) -> usize {
         9 + self.nws + q

@@ -24,7 +24,7 @@ impl System for FullModel {
     }
     fn elimination_order(&self) -> Vec<usize> {
         let mut order = Vec::with_capacity(self.n - self.n_pos);
-        for (i, c) in self.cars.iter().enumerate() {
+        for (i, c) in self.cars.iter().enumerate().filter(|(_, c)| c.lumped.is_none()) {
             for q in 0..c.nws {
                 order.push(c.u_off + xw(q));
                 order.push(c.u_off + c.om(q));
@@ -38,7 +38,11 @@ impl System for FullModel {
             }
         }
         for c in &self.cars {
-            order.extend([c.u_off + XC, c.u_off + ZC, c.u_off + TC]);
+            if c.lumped.is_some() {
+                order.push(c.u_off + XC);
+            } else {
+                order.extend([c.u_off + XC, c.u_off + ZC, c.u_off + TC]);
+            }
         }
         if let Some(a) = self.audit_off {
             order.extend(a..a + AUDIT);
@@ -65,6 +69,9 @@ impl System for FullModel {
                 };
                 a[c.p_off + j] = pa * s;
                 a[np + c.u_off + j] = va * s;
+            }
+            if c.lumped.is_some() {
+                continue;
             }
             for q in 0..c.nws {
                 a[np + c.u_off + c.om(q)] = WHEEL_VELOCITY_ATOL / c.p.wheel_radius_m * s;
@@ -147,6 +154,9 @@ impl TrainModel for FullModel {
         for c in &self.cars {
             let base = np + c.u_off;
             y[base + XC] = v0;
+            if c.lumped.is_some() {
+                continue;
+            }
             for b in 0..2 {
                 y[base + xb(b)] = v0;
             }
