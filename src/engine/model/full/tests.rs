@@ -57,6 +57,9 @@ fn perturbed_state(m: &FullModel) -> Vec<f64> {
             y[c.p_off + j] += dp * rnd();
             y[np + c.u_off + j] += dv * rnd();
         }
+        if c.lumped.is_some() {
+            continue;
+        }
         for q in 0..c.nws {
             // Wheels a little slower than their axles: braking creepage of a few 1e-3.
             let v = y[np + c.u_off + xw(q)];
@@ -205,5 +208,49 @@ fn starts_in_static_equilibrium() {
         for j in [ZC, TC, zb(0), tb(0), zb(1), tb(1)] {
             assert!(f[c.u_off + j].abs() < 1e-9, "state {j} accelerates: {}", f[c.u_off + j]);
         }
+    }
+}
+
+/// The busy scenario at hybrid fidelity with the automatic air brake applying: the wagons
+/// lumped, their shoes pressing, the locomotive multibody.
+fn busy_hybrid() -> Scenario {
+    use crate::engine::brakes::pneumatic::{ApplicationKind, Pneumatic};
+    let mut s = busy_scenario();
+    s.model.fidelity = crate::engine::scenario::Fidelity::Hybrid;
+    s.braking.pneumatic = Some(Pneumatic::new(ApplicationKind::FullService));
+    s
+}
+
+#[test]
+fn hybrid_lumps_the_wagons_and_keeps_the_locomotive() {
+    let s = busy_hybrid();
+    let m = FullModel::new(&s);
+    let lumped: Vec<bool> = m.cars.iter().map(|c| c.lumped.is_some()).collect();
+    assert_eq!(lumped, [false, true, true]);
+    // 15 + 2·6 states of the six-axle locomotive, 2 for each wagon, the energy audit's 4.
+    assert_eq!(m.n, (9 + 6) + (9 + 12) + 2 * 2 + AUDIT);
+    let mut o = m.elimination_order();
+    o.sort_unstable();
+    assert_eq!(o, (0..m.n - m.n_pos).collect::<Vec<_>>());
+}
+
+#[test]
+fn hybrid_analytic_jacobian_matches_finite_differences() {
+    // Notch, and MRAC on AC motors; at 10 s the air brake's cylinders are filling.
+    for mrac in [false, true] {
+        let mut s = busy_hybrid();
+        if mrac {
+            s.braking.control = Control::Mrac(MracParams::default());
+            s.braking.motor = MotorKind::Ac;
+        }
+        let m = FullModel::new(&s);
+        let mut y = perturbed_state(&m);
+        for (i, k) in m.ctrls.iter().enumerate() {
+            y[k.p_off] = 0.4 + 0.01 * i as f64;
+            y[m.n_pos + k.u_off + 3] = 0.9;
+            y[m.n_pos + k.u_off + 4] = 0.1;
+        }
+        assert!(m.env.shoe_normal_n(1, 10.0) > 0.0, "the wagons' shoes press at 10 s");
+        check_jacobian(&m, &y, 10.0);
     }
 }
