@@ -150,9 +150,32 @@ impl Lumped {
         }
     }
 
+    /// Whether the axles slide: the brakes ask more than adhesion gives.
+    pub fn slides(w: &Wheel, dynb: &DynamicBrake) -> bool {
+        (dynb.force_n + w.friction_n).abs() >= w.cap_n
+    }
+
+    /// Mass the vehicle's v row accelerates (kg): with the wheelsets' spin inertia while they
+    /// roll, without it once they slide, since a locked wheel does not turn (the multibody
+    /// wagon's translation then carries its bodies' masses alone; with the spin inertia a
+    /// sliding empty wagon behind a locomotive stopped 0.8 % longer than the multibody one).
+    pub fn translating_mass_kg(&self, w: &Wheel, dynb: &DynamicBrake) -> f64 {
+        if Self::slides(w, dynb) {
+            self.mass_kg
+        } else {
+            self.m_eff_kg
+        }
+    }
+
+    /// Kinetic energy (J) at speed v: with the spin while rolling, without it while sliding.
+    pub fn kinetic_energy_j(&self, v: f64, sliding: bool) -> f64 {
+        0.5 * if sliding { self.mass_kg } else { self.m_eff_kg } * v * v
+    }
+
     /// Applies the vehicle's own forces to its v row: every axle's creep force (carrying the
     /// brakes up to μN), rolling resistance, drag and grade; adds their power to `power` and,
-    /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's.
+    /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's, at
+    /// the returned [`Self::translating_mass_kg`].
     #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &self,
@@ -165,13 +188,13 @@ impl Lumped {
         sink: &mut Sink,
         power: &mut WorkTerms,
         obs: Option<&mut Observation>,
-    ) {
+    ) -> f64 {
         let (x, v) = (y[at.x], y[at.v]);
-        let m = self.m_eff_kg;
+        let m = self.translating_mass_kg(w, dynb);
         let demand = dynb.force_n + w.friction_n;
         let cap = w.cap_n;
         let n_scaled = w.load_factor * self.n0_n;
-        let sliding = demand.abs() >= cap;
+        let sliding = Self::slides(w, dynb);
         let (f_axle, df_v, df_x, df_extra) = if !sliding {
             (demand, dynb.d_v + w.d_friction, dynb.d_x, dynb.d_extra)
         } else {
@@ -218,11 +241,7 @@ impl Lumped {
                 *c = env.cylinder_kpa(i, t);
             }
         }
-    }
-
-    /// Kinetic energy with the wheel spin (J) at speed v.
-    pub fn kinetic_energy_j(&self, v: f64) -> f64 {
-        0.5 * self.m_eff_kg * v * v
+        m
     }
 }
 

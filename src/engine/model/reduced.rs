@@ -128,6 +128,7 @@ impl ReducedModel {
         let ds = &self.scenario.model.disturbances;
         // A lumped vehicle's energy terms; the reduced model keeps no audit.
         let mut power = WorkTerms::default();
+        let mut front_coupler: Option<crate::engine::coupler::CouplerForce> = None;
         for i in 0..n {
             let p = &self.cars[i];
             let lv = &self.lumped[i];
@@ -178,8 +179,16 @@ impl ReducedModel {
                 }
             }
             let cols = Cols { x: i, v: np + i, row: i };
-            lv.apply(&self.env, t, cols, y, &w, &dynb, sink, &mut power, obs.as_deref_mut());
-            let m = lv.m_eff_kg;
+            let m = lv.apply(&self.env, t, cols, y, &w, &dynb, sink, &mut power, obs.as_deref_mut());
+            // Each row takes both its couplers in its own turn, at its own mass (which depends on
+            // whether its wheels slide): the front coupler's force was found in the turn before.
+            if let Some(cp) = front_coupler.take() {
+                sink.apply(
+                    &[(i, 1.0 / m)],
+                    cp.force_n,
+                    &[(i - 1, cp.d_disp), (i, -cp.d_disp), (np + i - 1, cp.d_rate), (np + i, -cp.d_rate)],
+                );
+            }
             if i + 1 < n {
                 let mut cp = self.env.coupler.force(x - y[i + 1], v - y[np + i + 1]);
                 let fc = disturbance::factor(ds, Target::CouplerStiffnessAndDamping, t);
@@ -187,13 +196,14 @@ impl ReducedModel {
                 cp.d_disp *= fc;
                 cp.d_rate *= fc;
                 sink.apply(
-                    &[(i, -1.0 / m), (i + 1, 1.0 / self.lumped[i + 1].m_eff_kg)],
+                    &[(i, -1.0 / m)],
                     cp.force_n,
                     &[(i, cp.d_disp), (i + 1, -cp.d_disp), (np + i, cp.d_rate), (np + i + 1, -cp.d_rate)],
                 );
                 if let Some(o) = obs.as_deref_mut() {
                     o.coupler_force_n[i] = cp.force_n;
                 }
+                front_coupler = Some(cp);
             }
             if let Some(o) = obs.as_deref_mut() {
                 let demand = dynb.force_n + w.friction_n;
@@ -370,7 +380,9 @@ impl TrainModel for ReducedModel {
         o.front_position_m = y[0];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
-        o.kinetic_energy_j = (0..n).map(|i| self.lumped[i].kinetic_energy_j(y[np + i])).sum();
+        // The evaluation above left each vehicle's normalized creep: 1 where its wheels slide.
+        o.kinetic_energy_j =
+            (0..n).map(|i| self.lumped[i].kinetic_energy_j(y[np + i], o.normalized_creep[i][0] >= 1.0)).sum();
     }
     fn momentum_weights(&self) -> &[(usize, f64)] {
         &self.momentum

@@ -1,10 +1,13 @@
 //! Kinetic energy (with wheel spin) and elastic energy in suspensions and couplers, for the
 //! energy audit's balance.
 
+use super::super::Observation;
 use super::{tb, xb, xw, zb, FullModel, TC, XC, ZC};
 
 impl FullModel {
-    pub(super) fn energies(&self, y: &[f64]) -> (f64, f64) {
+    /// Kinetic and elastic energy (J) of state y; `o` is its observation, which says whose
+    /// lumped wheels slide.
+    pub(super) fn energies(&self, y: &[f64], o: &Observation) -> (f64, f64) {
         let np = self.n_pos;
         let (mut ke, mut pe) = (0.0, 0.0);
         for (i, c) in self.cars.iter().enumerate() {
@@ -16,7 +19,7 @@ impl FullModel {
                 pe += self.env.coupler.force(pos(XC) - y[d.p_off + XC], 0.0).elastic_energy_j;
             }
             if let Some(l) = &c.lumped {
-                ke += l.kinetic_energy_j(vel(XC));
+                ke += l.kinetic_energy_j(vel(XC), o.normalized_creep[i][0] >= 1.0);
                 continue;
             }
             ke += 0.5 * p.carbody_mass_kg * (vel(XC).powi(2) + vel(ZC).powi(2))

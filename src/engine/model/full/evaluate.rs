@@ -126,6 +126,7 @@ impl FullModel {
         let (x, v) = (at.pos(XC), at.vel(XC));
         let w = l.wheel(&self.scenario, &self.env, t, x, v);
         let cols = Cols { x: at.p(XC), v: at.u(XC), row: at.r(XC) };
+        // The coupler from the front applied this vehicle's share at the same mass.
         l.apply(&self.env, t, cols, at.y, &w, &DynamicBrake::default(), sink, power, obs.as_deref_mut());
         if let (Some(o), 0) = (obs, i) {
             // A wagon at the front: no motor, as the multibody wagon reports it.
@@ -321,7 +322,8 @@ impl FullModel {
             let p = &side.c.p;
             match &side.c.lumped {
                 Some(l) => {
-                    targets[n_t] = (side.r(XC), sign / l.m_eff_kg);
+                    let w = l.wheel(&self.scenario, &self.env, t, side.pos(XC), side.vel(XC));
+                    targets[n_t] = (side.r(XC), sign / l.translating_mass_kg(&w, &DynamicBrake::default()));
                     n_t += 1;
                 }
                 None => {

@@ -198,7 +198,7 @@ impl TrainModel for FullModel {
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
-        let (ke, pe) = self.energies(y);
+        let (ke, pe) = self.energies(y, o);
         o.kinetic_energy_j = ke;
         o.elastic_energy_j = pe;
         if let Some(a) = self.audit_off {
