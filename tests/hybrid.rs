@@ -1,5 +1,6 @@
 //! Hybrid fidelity (locomotives multibody, wagons lumped) against full fidelity: the stopping
-//! distance within 0.5 % and the same verdicts (`stopped`, `wheel_lockup`, `lockup_vehicles`)
+//! distance within 0.5 % (or, not stopped, the same reason) and the same verdicts (`stopped`,
+//! `wheel_lockup`, `lockup_vehicles`)
 //! on every seed case and the air-brake cases. The long trains (study airbrake's five runs, the
 //! DP-150 example and the 150-vehicle variants) take minutes at full fidelity and are ignored;
 //! run them with `cargo test --release --test hybrid -- --ignored --nocapture`.
@@ -42,8 +43,13 @@ fn agrees(name: &str, s: &Scenario) {
         full.lockup_vehicles,
         hybrid.lockup_vehicles,
     );
-    assert!(rel.abs() <= AGREEMENT, "{name}: hybrid {} m against full {} m", d(&hybrid), d(&full));
     assert_eq!(full.stopped, hybrid.stopped, "{name}: stopped");
+    if full.stopped {
+        assert!(rel.abs() <= AGREEMENT, "{name}: hybrid {} m against full {} m", d(&hybrid), d(&full));
+    } else {
+        // No stopping distance: where a run gives up is no answer to agree on; why is.
+        assert_eq!(full.not_stopped_reason, hybrid.not_stopped_reason, "{name}: not_stopped_reason");
+    }
     assert_eq!(full.wheel_lockup, hybrid.wheel_lockup, "{name}: wheel_lockup");
     assert_eq!(full.lockup_vehicles, hybrid.lockup_vehicles, "{name}: lockup_vehicles");
 }
