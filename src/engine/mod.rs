@@ -53,4 +53,4 @@ pub use scenario::Scenario;
 /// cap); and the implicit method steps up to 10 s where the track and adhesion do not change along the way (2 s before): a 150-vehicle
 /// notch-2 stop moves by 3.5 cm of 7,443 m, the docs' 4-car MRAC stops by 0.1–0.3 mm; every seed
 /// case is bit-identical.
-pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m4");
+pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m5");

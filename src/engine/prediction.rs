@@ -39,6 +39,9 @@ pub struct CouplerPeak {
 /// Work of the integrator.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SolverReport {
+    /// The vehicle model that ran: `full`, `hybrid` or `reduced` (`model.fidelity`, with
+    /// `auto` resolved by the train's length).
+    pub fidelity: String,
     /// `rosenbrock23` (implicit, default) or `dopri5` (explicit reference); `rodas4` in
     /// engine benchmarks only.
     pub method: String,

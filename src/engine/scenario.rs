@@ -77,7 +77,15 @@ pub enum Fidelity {
     /// The locomotives (motors, controllers, wheel-slip dynamics) as in `Full`, every other
     /// vehicle lumped as in `Reduced`, coupled by the same coupler law.
     Hybrid,
+    /// `Full` for trains of at most [`AUTO_HYBRID_ABOVE_VEHICLES`] vehicles, `Hybrid` for
+    /// longer ones (the default).
+    Auto,
 }
+
+/// Under `Fidelity::Auto`, trains of more vehicles than this run at hybrid fidelity (-): the
+/// seed cases (3 to 8 vehicles) keep their full-fidelity answers; on every seed case and
+/// air-brake case measured, hybrid agreed with full within 0.07 % (tests/hybrid.rs).
+pub const AUTO_HYBRID_ABOVE_VEHICLES: usize = 8;
 
 /// Integrator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -137,7 +145,7 @@ pub struct ModelOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         Self {
-            fidelity: Fidelity::Full,
+            fidelity: Fidelity::Auto,
             coupler: CouplerParams::default(),
             resistance: ResistanceForm::Arema,
             aero_drag: true,
@@ -184,6 +192,16 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The vehicle model a run uses: `model.fidelity`, with `Auto` resolved by the train's
+    /// length.
+    pub fn fidelity(&self) -> Fidelity {
+        match self.model.fidelity {
+            Fidelity::Auto if self.vehicles.len() > AUTO_HYBRID_ABOVE_VEHICLES => Fidelity::Hybrid,
+            Fidelity::Auto => Fidelity::Full,
+            f => f,
+        }
+    }
+
     /// Length of the train over couplers (m).
     pub fn train_length_m(&self) -> f64 {
         self.vehicles.iter().map(|v| v.length_m).sum()

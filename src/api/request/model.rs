@@ -70,6 +70,8 @@ super::mirror_enum! {
         Reduced,
         /// Locomotives multibody, every other vehicle with one degree of freedom.
         Hybrid,
+        /// `full` up to 8 vehicles, `hybrid` for longer trains.
+        Auto,
     }
 }
 
@@ -156,7 +158,8 @@ fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Dist
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
-    /// `full` (default), `reduced`, or `hybrid` (locomotives multibody, wagons reduced).
+    /// `auto` (default: `full` up to 8 vehicles, `hybrid` for longer trains), `full`, `reduced`,
+    /// or `hybrid` (locomotives multibody, wagons reduced). `solver.fidelity` says which ran.
     pub fidelity: Option<FidelitySpec>,
     /// Coupler law.
     pub coupler: Option<CouplerSpec>,

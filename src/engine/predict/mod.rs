@@ -79,9 +79,9 @@ pub fn predict(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError>
         p.distribution = Some(crate::engine::ptc::distribution::summarize(p.stopping_distance_m, &samples, u));
         return Ok(p);
     }
-    match s.model.fidelity {
-        Fidelity::Full | Fidelity::Hybrid => run(&FullModel::new(s), s, budget),
+    match s.fidelity() {
         Fidelity::Reduced => run(&ReducedModel::new(s), s, budget),
+        Fidelity::Full | Fidelity::Hybrid | Fidelity::Auto => run(&FullModel::new(s), s, budget),
     }
 }
 

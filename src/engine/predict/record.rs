@@ -7,7 +7,7 @@ use crate::engine::prediction::{
     ControlLaw, ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, PneumaticReport, Prediction,
     SolverReport, Trace,
 };
-use crate::engine::scenario::{Control, Scenario};
+use crate::engine::scenario::{Control, Fidelity, Scenario};
 use crate::engine::solver::Stats;
 
 /// Tracking is judged after the brake application transient (ch. 5 check).
@@ -284,6 +284,12 @@ impl Recorder {
             coupler_limit_exceeded: max_coupler > COUPLER_LIMIT_KN,
             model_version: crate::engine::MODEL_VERSION.to_string(),
             solver: SolverReport {
+                fidelity: match s.fidelity() {
+                    Fidelity::Full | Fidelity::Auto => "full",
+                    Fidelity::Hybrid => "hybrid",
+                    Fidelity::Reduced => "reduced",
+                }
+                .to_string(),
                 method: method.to_string(),
                 rtol: s.model.rtol,
                 steps: stats.steps,

@@ -28,7 +28,7 @@ impl FullModel {
                 w_ws_t: Environment::wheelset_mass_t(v),
                 drag: Environment::drag_ns2_per_m2(s, v),
                 ctrl: vec![None; nws],
-                lumped: (s.model.fidelity == Fidelity::Hybrid && v.kind != VehicleKind::Locomotive)
+                lumped: (s.fidelity() == Fidelity::Hybrid && v.kind != VehicleKind::Locomotive)
                     .then(|| Lumped::of(s, i, v, x0)),
             };
             p_off += car.np();
