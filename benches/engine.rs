@@ -4,10 +4,10 @@
 //!   54 km/h, μ 0.4, DC notch 2, seed resistance), implicit Rosenbrock against the explicit
 //!   Dormand–Prince reference.
 //! * `full_fidelity`: 1 locomotive + n − 1 loaded wagons, 54 km/h, notch 2, n = 4, 30, 150.
-//! * `reduced_fidelity`: the same for n = 150.
+//! * `hybrid_fidelity`, `reduced_fidelity`: the same for n = 150 at those fidelities.
 //! * `airbrake_dp_150`: the 150-vehicle distributed-power train of
 //!   `examples/requests/airbrake-dp-150.json` under a full-service air-brake application, full
-//!   and reduced.
+//!   hybrid and reduced.
 //! * `mrac_four_car`: 1 locomotive + 3 loaded wagons, 90 km/h, AC motors, per-axle MRAC (the
 //!   default control, calibrated measurement), at a constant μ = 0.2 and on chapter 5's
 //!   distance profile (case `ch5.4.2-ac`); `mrac_four_car_ac_ideal` the same with the ideal
@@ -103,6 +103,12 @@ fn full_fidelity(b: Bencher, vehicles: usize) {
 }
 
 #[divan::bench(args = [150], sample_count = 10, sample_size = 1)]
+fn hybrid_fidelity(b: Bencher, vehicles: usize) {
+    let s = train(vehicles, Fidelity::Hybrid);
+    b.bench(|| run(&s));
+}
+
+#[divan::bench(args = [150], sample_count = 10, sample_size = 1)]
 fn reduced_fidelity(b: Bencher, vehicles: usize) {
     let s = train(vehicles, Fidelity::Reduced);
     b.bench(|| run(&s));
@@ -133,9 +139,13 @@ fn airbrake_dp(fidelity: Fidelity) -> Scenario {
 
 /// The 150-vehicle air-braked stop, full and reduced; compare with `full_fidelity(150)` and
 /// `reduced_fidelity(150)`, the notch stop, in the same run.
-#[divan::bench(args = ["full", "reduced"], sample_count = 3, sample_size = 1)]
+#[divan::bench(args = ["full", "hybrid", "reduced"], sample_count = 3, sample_size = 1)]
 fn airbrake_dp_150(b: Bencher, fidelity: &str) {
-    let s = airbrake_dp(if fidelity == "full" { Fidelity::Full } else { Fidelity::Reduced });
+    let s = airbrake_dp(match fidelity {
+        "full" => Fidelity::Full,
+        "hybrid" => Fidelity::Hybrid,
+        _ => Fidelity::Reduced,
+    });
     b.bench(|| run(&s));
 }
 

@@ -120,7 +120,9 @@ pub fn canonical_key(s: &Scenario) -> String {
             _ => runs.push((1, v)),
         }
     }
-    let rest = Scenario { vehicles: Vec::new(), ..s.clone() };
+    let mut rest = Scenario { vehicles: Vec::new(), ..s.clone() };
+    // `auto` and the fidelity it resolves to run the same model: one answer, one key.
+    rest.model.fidelity = s.fidelity();
     format!("{MODEL_VERSION}|{runs:?}|{rest:?}")
 }
 
