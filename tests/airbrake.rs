@@ -12,27 +12,6 @@ use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
 use serde_json::json;
 
-/// `locos` SD90MACs, `wagons` loaded wagons behind them.
-fn train(locos: usize, wagons: usize) -> Vec<VehicleParams> {
-    let mut v = vec![VehicleParams::locomotive_sd90mac(); locos];
-    v.extend(std::iter::repeat_n(VehicleParams::wagon_loaded(), wagons));
-    v
-}
-
-/// The request's defaults (AC, MRAC) for a consist, speed, μ and air-brake application.
-fn air_scenario(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumatic, fidelity: Fidelity) -> Scenario {
-    let mut s = scenario(&json!({
-        "consist": [{"preset": "locomotive_sd90mac"}],
-        "initial_speed_kmh": kmh,
-        "adhesion": {"constant": mu},
-        "braking": {"control": {"mrac": {}}, "pneumatic": {"application": "full_service"}},
-    }));
-    s.vehicles = vehicles;
-    s.braking.pneumatic = Some(p);
-    s.model.fidelity = fidelity;
-    s
-}
-
 fn stop_m(s: &Scenario) -> f64 {
     let p = run(s);
     assert!(p.stopped, "{:?}", p.not_stopped_reason);

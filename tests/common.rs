@@ -2,6 +2,9 @@
 #![allow(dead_code)]
 
 use ptc_brake::api::PredictRequest;
+use ptc_brake::engine::brakes::pneumatic::Pneumatic;
+use ptc_brake::engine::scenario::Fidelity;
+use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::{predict, Budget, Prediction, Scenario};
 use serde_json::Value;
 
@@ -39,4 +42,25 @@ pub fn distance(s: &Scenario) -> f64 {
     let p = run(s);
     assert!(p.stopped, "expected a stop: {:?}", p.not_stopped_reason);
     p.stopping_distance_m.unwrap()
+}
+
+/// `locos` SD90MACs, `wagons` loaded wagons behind them.
+pub fn train(locos: usize, wagons: usize) -> Vec<VehicleParams> {
+    let mut v = vec![VehicleParams::locomotive_sd90mac(); locos];
+    v.extend(std::iter::repeat_n(VehicleParams::wagon_loaded(), wagons));
+    v
+}
+
+/// The request's defaults (AC, MRAC) for a consist, speed, μ and air-brake application.
+pub fn air_scenario(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumatic, fidelity: Fidelity) -> Scenario {
+    let mut s = scenario(&serde_json::json!({
+        "consist": [{"preset": "locomotive_sd90mac"}],
+        "initial_speed_kmh": kmh,
+        "adhesion": {"constant": mu},
+        "braking": {"control": {"mrac": {}}, "pneumatic": {"application": "full_service"}},
+    }));
+    s.vehicles = vehicles;
+    s.braking.pneumatic = Some(p);
+    s.model.fidelity = fidelity;
+    s
 }

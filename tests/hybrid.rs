@@ -11,7 +11,7 @@ use ptc_brake::engine::brakes::pneumatic::{ApplicationKind, LocomotiveAir, Pneum
 use ptc_brake::engine::scenario::Fidelity;
 use ptc_brake::engine::vehicle::VehicleParams;
 use ptc_brake::engine::Scenario;
-use serde_json::{json, Value};
+use serde_json::Value;
 
 /// The agreement the issue asks before hybrid may be a default (-).
 const AGREEMENT: f64 = 5e-3;
@@ -80,24 +80,9 @@ fn hybrid_agrees_with_full_on_every_seed_case() {
     }
 }
 
-/// `locos` SD90MACs, `wagons` loaded wagons behind them.
-fn train(locos: usize, wagons: usize) -> Vec<VehicleParams> {
-    let mut v = vec![VehicleParams::locomotive_sd90mac(); locos];
-    v.extend(std::iter::repeat_n(VehicleParams::wagon_loaded(), wagons));
-    v
-}
-
-/// The request's defaults (AC, MRAC) with an air-brake application, as tests/airbrake.rs.
-fn air_scenario(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumatic) -> Scenario {
-    let mut s = scenario(&json!({
-        "consist": [{"preset": "locomotive_sd90mac"}],
-        "initial_speed_kmh": kmh,
-        "adhesion": {"constant": mu},
-        "braking": {"control": {"mrac": {}}, "pneumatic": {"application": "full_service"}},
-    }));
-    s.vehicles = vehicles;
-    s.braking.pneumatic = Some(p);
-    s
+/// An air-braked scenario of tests/common.rs; `agrees` sets the fidelity.
+fn air(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumatic) -> Scenario {
+    air_scenario(vehicles, kmh, mu, p, Fidelity::Auto)
 }
 
 #[test]
@@ -105,25 +90,25 @@ fn hybrid_agrees_with_full_on_the_short_air_brake_cases() {
     let fs = Pneumatic::new(ApplicationKind::FullService);
     let em = Pneumatic::new(ApplicationKind::Emergency);
     let apply = Pneumatic { locomotive: LocomotiveAir::Apply, ..fs };
-    agrees("1+3 full service, locomotive applies", &air_scenario(train(1, 3), 60.0, 0.3, apply));
+    agrees("1+3 full service, locomotive applies", &air(train(1, 3), 60.0, 0.3, apply));
     for dynamic in [true, false] {
-        let mut s = air_scenario(train(2, 20), 80.0, 0.3, fs);
+        let mut s = air(train(2, 20), 80.0, 0.3, fs);
         s.braking.dynamic_brake = dynamic;
         agrees(&format!("2+20 full service, dynamic brake {dynamic}"), &s);
     }
-    let mut s = air_scenario(train(2, 20), 80.0, 0.3, apply);
+    let mut s = air(train(2, 20), 80.0, 0.3, apply);
     s.braking.dynamic_brake = false;
     agrees("2+20 full service, locomotives apply, no dynamic brake", &s);
     // The empty wagon's slide on low adhesion, and none on high: the lock-up verdict.
     let mut v = train(1, 0);
     v.push(VehicleParams::wagon_empty());
     for mu in [0.08, 0.3] {
-        let mut s = air_scenario(v.clone(), 60.0, mu, em);
+        let mut s = air(v.clone(), 60.0, mu, em);
         s.braking.dynamic_brake = false;
         agrees(&format!("1 + empty wagon emergency on μ {mu}"), &s);
     }
     // A minimum service cannot hold 20 loaded wagons on 40 ‰ down: not stopped either way.
-    let mut s = air_scenario(train(1, 20), 30.0, 0.3, Pneumatic::new(ApplicationKind::MinimumService));
+    let mut s = air(train(1, 20), 30.0, 0.3, Pneumatic::new(ApplicationKind::MinimumService));
     s.braking.dynamic_brake = false;
     s.track.gradient_permille = vec![(-10_000.0, -40.0), (100_000.0, -40.0)];
     s.model.max_distance_m = 5_000.0;
@@ -133,7 +118,7 @@ fn hybrid_agrees_with_full_on_the_short_air_brake_cases() {
 #[test]
 fn hybrid_energy_audit_balances_with_the_shoe_work() {
     let apply = Pneumatic { locomotive: LocomotiveAir::Apply, ..Pneumatic::new(ApplicationKind::FullService) };
-    let mut s = air_scenario(train(1, 3), 60.0, 0.3, apply);
+    let mut s = air(train(1, 3), 60.0, 0.3, apply);
     s.model.energy_audit = true;
     s.model.fidelity = Fidelity::Hybrid;
     let e = run(&s).energy_audit.expect("audit");
@@ -163,10 +148,10 @@ fn hybrid_agrees_with_full_on_the_dp_150_trains() {
         v
     };
     let fs = Pneumatic::new(ApplicationKind::FullService);
-    agrees("DP 150 emergency", &air_scenario(dp(), 80.0, 0.2, Pneumatic::new(ApplicationKind::Emergency)));
-    agrees("DP 150 head-end only", &air_scenario(dp(), 80.0, 0.2, Pneumatic { dp_radio: false, ..fs }));
-    agrees("DP 150 ECP", &air_scenario(dp(), 80.0, 0.2, Pneumatic { ecp: true, ..fs }));
-    let mut s = air_scenario(train(2, 100), 80.0, 0.25, fs);
+    agrees("DP 150 emergency", &air(dp(), 80.0, 0.2, Pneumatic::new(ApplicationKind::Emergency)));
+    agrees("DP 150 head-end only", &air(dp(), 80.0, 0.2, Pneumatic { dp_radio: false, ..fs }));
+    agrees("DP 150 ECP", &air(dp(), 80.0, 0.2, Pneumatic { ecp: true, ..fs }));
+    let mut s = air(train(2, 100), 80.0, 0.25, fs);
     s.track.gradient_permille = vec![(-10_000.0, -10.0), (100_000.0, -10.0)];
     agrees("2+100 full service on 10 ‰ down", &s);
 }
