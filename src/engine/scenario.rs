@@ -107,7 +107,7 @@ pub enum SolverKind {
 /// Numerical and modelling options.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelOptions {
-    /// Vehicle model.
+    /// Vehicle model. Default `Auto` (full up to [`AUTO_HYBRID_ABOVE_VEHICLES`] vehicles, hybrid beyond).
     pub fidelity: Fidelity,
     /// Coupler stiffness, damping and law.
     pub coupler: CouplerParams,
