@@ -68,6 +68,10 @@ super::mirror_enum! {
         Full,
         /// One degree of freedom per vehicle.
         Reduced,
+        /// Locomotives multibody, every other vehicle with one degree of freedom.
+        Hybrid,
+        /// `full` up to 8 vehicles, `hybrid` for longer trains.
+        Auto,
     }
 }
 
@@ -154,7 +158,8 @@ fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Dist
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
-    /// `full` (default) or `reduced`.
+    /// `auto` (default: `full` up to 8 vehicles, `hybrid` for longer trains), `full`, `reduced`,
+    /// or `hybrid` (locomotives multibody, wagons reduced). `solver.fidelity` says which ran.
     pub fidelity: Option<FidelitySpec>,
     /// Coupler law.
     pub coupler: Option<CouplerSpec>,
