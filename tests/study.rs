@@ -38,6 +38,24 @@ fn cases_file() -> Value {
     ]})
 }
 
+/// docs/study.md quotes the study's summary file between `<!-- marker -->` and
+/// `<!-- /marker -->` exactly as the study writes it today.
+fn assert_docs_quote(summary: &Path, marker: &str) {
+    let table = std::fs::read_to_string(summary).unwrap();
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/study.md")).unwrap();
+    let quoted = doc
+        .split(&format!("<!-- {marker} -->\n"))
+        .nth(1)
+        .and_then(|rest| rest.split(&format!("<!-- /{marker} -->")).next())
+        .unwrap_or_else(|| panic!("docs/study.md has no {marker} markers"));
+    assert_eq!(
+        quoted.trim(),
+        table.trim(),
+        "docs/study.md's {marker} is stale: copy the study's {} and its figures",
+        summary.display()
+    );
+}
+
 fn study(dir: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_ptc-brake")).current_dir(dir).args(["study", "seed"]).args(args).output().unwrap()
 }
@@ -126,18 +144,7 @@ fn study_airbrake_keeps_the_orderings_and_the_docs_table() {
     // below 0.8 km is expected, and anything under 0.4 km or over 1.6 km would be wrong.
     assert!((400.0..1600.0).contains(&em), "emergency {em} m");
 
-    let table = std::fs::read_to_string(out.join("airbrake_summary.md")).unwrap();
-    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/study.md")).unwrap();
-    let quoted = doc
-        .split("<!-- airbrake-summary -->\n")
-        .nth(1)
-        .and_then(|rest| rest.split("<!-- /airbrake-summary -->").next())
-        .expect("docs/study.md has the airbrake-summary markers");
-    assert_eq!(
-        quoted.trim(),
-        table.trim(),
-        "docs/study.md's air-brake table is stale: copy the study's airbrake_summary.md and its figures"
-    );
+    assert_docs_quote(&out.join("airbrake_summary.md"), "airbrake-summary");
 }
 
 /// `study ptc` writes its figures, its quantiles are ordered inside their intervals, the
@@ -168,16 +175,5 @@ fn study_ptc_orders_its_answers_and_keeps_the_docs_table() {
     assert!(p95.windows(2).all(|w| w[0] > w[1]), "a faster train must start braking earlier: {p95:?}");
     assert!(p95.iter().zip(&nominal).skip(1).all(|(a, b)| a < b), "P95 {p95:?} brakes before nominal {nominal:?}");
 
-    let table = std::fs::read_to_string(out.join("ptc_summary.md")).unwrap();
-    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/study.md")).unwrap();
-    let quoted = doc
-        .split("<!-- ptc-summary -->\n")
-        .nth(1)
-        .and_then(|rest| rest.split("<!-- /ptc-summary -->").next())
-        .expect("docs/study.md has the ptc-summary markers");
-    assert_eq!(
-        quoted.trim(),
-        table.trim(),
-        "docs/study.md's PTC tables are stale: copy the study's ptc_summary.md and its figures"
-    );
+    assert_docs_quote(&out.join("ptc_summary.md"), "ptc-summary");
 }
