@@ -131,7 +131,10 @@ pub fn notch_request() -> Value {
 pub fn slow_request(wagons: u32) -> Value {
     json!({"consist":[{"preset":"locomotive_sd90mac","count":1},{"preset":"wagon_loaded","count":wagons}],
            "initial_speed_kmh":54,"adhesion":{"constant":0.4},
-           "braking":{"motor":"dc","control":{"notch":2}}})
+           "braking":{"motor":"dc","control":{"notch":2}},
+           // Full fidelity on purpose: the tests need it in flight for a while, and the hybrid
+           // that `auto` picks for a long train finishes it in tens of milliseconds.
+           "model":{"fidelity":"full"}})
 }
 
 /// A prediction without the fields that legitimately differ between two answers.
