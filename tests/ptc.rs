@@ -334,21 +334,18 @@ fn p95_of_the_fifty_car_air_braked_stop_is_within_one_percent_of_a_20000_sample_
 /// test holds it to what it can promise, each reported value the plain value or its neighbour
 /// in rank, and the quantile's own value equal in most reported values.
 fn screened_against_plain(s: &Scenario, u: &Uncertainty) -> (usize, usize, usize) {
-    let run = |scheme| {
-        let u = Uncertainty { scheme, ..u.clone() };
+    let run = |scheme, return_samples| {
+        let u = Uncertainty { scheme, return_samples, ..u.clone() };
         predict(&Scenario { uncertainty: Some(u), ..s.clone() }, &Budget::unlimited())
             .expect("runs")
             .distribution
             .expect("sampled")
     };
-    let plain = run(Scheme::Plain);
-    let screened = run(Scheme::Screened);
+    // Plain with every sample returned: its quantiles, and the samples to rank against.
+    let plain = run(Scheme::Plain, true);
+    let screened = run(Scheme::Screened, false);
     assert_eq!(plain.sampling.simulated, u.samples);
-    let all = {
-        let full = Uncertainty { return_samples: true, scheme: Scheme::Plain, ..u.clone() };
-        let d = predict(&Scenario { uncertainty: Some(full), ..s.clone() }, &Budget::unlimited()).expect("runs");
-        sorted(&d.distribution.expect("sampled").samples_m)
-    };
+    let all = sorted(&plain.samples_m);
     let (mut values, mut equal) = (0, 0);
     for (p, q) in plain.quantiles.iter().zip(&screened.quantiles) {
         let pairs =

@@ -8,7 +8,7 @@
 
 use super::plot::{write_svg, Panel, Series};
 use super::report::write_file;
-use crate::api::PredictRequest;
+use super::runner::{scenario, Mode};
 use crate::engine::prediction::Prediction;
 use crate::engine::ptc::enforcement::{assess, Answer, Question};
 use crate::engine::ptc::Distribution;
@@ -54,11 +54,6 @@ pub fn request(descent: bool) -> Value {
     r
 }
 
-fn scenario(request: &Value) -> Result<Scenario, String> {
-    let req: PredictRequest = serde_json::from_value(request.clone()).map_err(|e| format!("malformed request: {e}"))?;
-    req.into_scenario().map_err(|e| format!("invalid request: {e}"))
-}
-
 /// What the study computed.
 pub struct Outcome {
     /// The level-track stop with its distribution.
@@ -83,8 +78,8 @@ fn question() -> Question {
 /// Runs the study.
 pub fn run_all() -> Result<Outcome, String> {
     let budget = Budget::unlimited();
-    let stop = predict(&scenario(&request(false))?, &budget).map_err(|e| format!("engine: {e}"))?;
-    let on_descent = scenario(&request(true))?;
+    let stop = predict(&scenario(&request(false), Mode::AsGiven)?, &budget).map_err(|e| format!("engine: {e}"))?;
+    let on_descent = scenario(&request(true), Mode::AsGiven)?;
     let confident = assess(&on_descent, &question(), &budget).map_err(|e| format!("engine: {e}"))?;
     let nominal = assess(&Scenario { uncertainty: None, ..on_descent }, &question(), &budget)
         .map_err(|e| format!("engine: {e}"))?;

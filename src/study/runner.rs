@@ -3,7 +3,7 @@
 use super::cases::Case;
 use crate::api::request::OutputSpec;
 use crate::api::PredictRequest;
-use crate::engine::{predict, Budget, Prediction};
+use crate::engine::{predict, Budget, Prediction, Scenario};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
@@ -108,8 +108,8 @@ pub enum Mode {
     Traced,
 }
 
-/// Runs one request in the given mode.
-pub fn run_request(request: &Value, mode: Mode) -> Result<Prediction, String> {
+/// One request's scenario in the given mode.
+pub fn scenario(request: &Value, mode: Mode) -> Result<Scenario, String> {
     let mut req: PredictRequest =
         serde_json::from_value(request.clone()).map_err(|e| format!("malformed request: {e}"))?;
     if mode != Mode::AsGiven {
@@ -118,8 +118,12 @@ pub fn run_request(request: &Value, mode: Mode) -> Result<Prediction, String> {
     if mode == Mode::TracedTight {
         req.model.get_or_insert_with(Default::default).rtol = Some(TRACE_RTOL);
     }
-    let scenario = req.into_scenario().map_err(|e| format!("invalid request: {e}"))?;
-    predict(&scenario, &Budget::unlimited()).map_err(|e| format!("engine: {e}"))
+    req.into_scenario().map_err(|e| format!("invalid request: {e}"))
+}
+
+/// Runs one request in the given mode.
+pub fn run_request(request: &Value, mode: Mode) -> Result<Prediction, String> {
+    predict(&scenario(request, mode)?, &Budget::unlimited()).map_err(|e| format!("engine: {e}"))
 }
 
 /// Every request of a case, as given and traced (chapter 4 at [`TRACE_RTOL`]).

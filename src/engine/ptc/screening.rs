@@ -77,14 +77,11 @@ pub struct SamplingReport {
     pub margin_relative: Option<f64>,
 }
 
-/// Each draw's stopping distance (m; `None`: did not stop) in draw order, whether it was
-/// simulated, and the report.
+/// Each draw's stopping distance (m; `None`: did not stop) in draw order, and the report.
 #[derive(Clone, Debug)]
 pub struct Sampled {
-    /// Stopping distance of each draw: simulated where `simulated[i]`, else the surrogate's.
+    /// Stopping distance of each draw: simulated, or the surrogate's where screening left it.
     pub distances_m: Vec<Option<f64>>,
-    /// Whether draw i was simulated.
-    pub simulated: Vec<bool>,
     /// What the sampler did.
     pub report: SamplingReport,
 }
@@ -95,7 +92,6 @@ impl Sampled {
         let n = distances_m.len();
         Self {
             distances_m,
-            simulated: vec![true; n],
             report: SamplingReport { scheme, simulated: n, surrogate_max_error_relative: None, margin_relative: None },
         }
     }
@@ -121,7 +117,6 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
         let d = run_all(s, &draws, &[0], budget)?[0];
         return Ok(Sampled {
             distances_m: vec![d; n],
-            simulated: vec![true; n],
             report: SamplingReport {
                 scheme: u.scheme,
                 simulated: 1,
@@ -173,7 +168,7 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
     // error per distance any check found.
     let spacing = |known: &[Option<Option<f64>>]| -> Vec<f64> {
         let centres: Vec<&[f64]> = (0..n).filter(|&i| known[i].is_some()).map(|i| x[i].as_slice()).collect();
-        x.iter().map(|xi| centres.iter().map(|c| r3(xi, c).cbrt()).fold(f64::INFINITY, f64::min)).collect()
+        x.iter().map(|xi| centres.iter().map(|c| dist2(xi, c)).fold(f64::INFINITY, f64::min).sqrt()).collect()
     };
     let mut h = spacing(&known);
     let (mut max_err, mut per_distance, mut widest) = (0.0_f64, 0.0_f64, 0.0_f64);
@@ -204,16 +199,14 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
             .collect();
         widest = (0..n).filter(|&i| known[i].is_none()).map(margin).fold(0.0, f64::max);
     }
-    let simulated: Vec<bool> = known.iter().map(Option::is_some).collect();
     Ok(Sampled {
         distances_m: known.iter().zip(&est).map(|(k, &e)| k.unwrap_or(Some(e.exp()))).collect(),
         report: SamplingReport {
             scheme: u.scheme,
-            simulated: simulated.iter().filter(|&&b| b).count(),
+            simulated: known.iter().filter(|k| k.is_some()).count(),
             surrogate_max_error_relative: Some(max_err),
             margin_relative: Some(widest),
         },
-        simulated,
     })
 }
 
@@ -249,12 +242,11 @@ impl Active {
 /// Greedy maximin: the draw nearest the centre, then repeatedly the draw farthest from those
 /// chosen, `m` in all; the design reaches the corners the tail quantiles live in.
 fn maximin(x: &[Vec<f64>], m: usize) -> Vec<usize> {
-    let d2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum::<f64>();
     let origin = vec![0.0; x.first().map_or(0, Vec::len)];
-    let first = (0..x.len()).min_by(|&i, &j| d2(&x[i], &origin).total_cmp(&d2(&x[j], &origin)));
+    let first = (0..x.len()).min_by(|&i, &j| dist2(&x[i], &origin).total_cmp(&dist2(&x[j], &origin)));
     let Some(first) = first else { return Vec::new() };
     let mut chosen = vec![first];
-    let mut nearest: Vec<f64> = x.iter().map(|xi| d2(xi, &x[first])).collect();
+    let mut nearest: Vec<f64> = x.iter().map(|xi| dist2(xi, &x[first])).collect();
     while chosen.len() < m {
         let Some(far) = (0..x.len()).max_by(|&i, &j| nearest[i].total_cmp(&nearest[j])) else { break };
         if nearest[far] <= 0.0 {
@@ -262,7 +254,7 @@ fn maximin(x: &[Vec<f64>], m: usize) -> Vec<usize> {
         }
         chosen.push(far);
         for (k, xi) in x.iter().enumerate() {
-            nearest[k] = nearest[k].min(d2(xi, &x[far]));
+            nearest[k] = nearest[k].min(dist2(xi, &x[far]));
         }
     }
     chosen
@@ -279,8 +271,12 @@ struct Surrogate {
     linear: Vec<f64>,
 }
 
+fn dist2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum()
+}
+
 fn r3(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().powf(1.5)
+    dist2(a, b).powf(1.5)
 }
 
 impl Surrogate {
