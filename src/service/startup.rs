@@ -314,6 +314,9 @@ mod tests {
         );
         let capture = Capture::default();
         let _guard = tracing::subscriber::set_default(tracing_subscriber::registry().with(capture.clone()));
+        // Another test's thread may have cached a callsite's interest as "never" while no
+        // subscriber of its own was set; ask every callsite again now that this one is.
+        tracing::callsite::rebuild_interest_cache();
         let res = app.oneshot(Request::get(path).body(Body::empty()).expect("request")).await.expect("infallible");
         let lines = capture.0.lock().map(|v| v.clone()).unwrap_or_default();
         (res.status().as_u16(), lines.into_iter().filter(|(l, _)| *l <= tracing::Level::WARN).collect())

@@ -425,6 +425,9 @@ mod tests {
     fn one_warning_when_redis_goes_and_one_when_it_comes_back() {
         let warnings = Warnings::default();
         let _guard = tracing::subscriber::set_default(tracing_subscriber::registry().with(warnings.clone()));
+        // Another test's thread may have cached a callsite's interest as "never" while no
+        // subscriber of its own was set; ask every callsite again now that this one is.
+        tracing::callsite::rebuild_interest_cache();
         let h = health(60_000);
         let count = || warnings.0.lock().map(|n| *n).unwrap_or(0);
         for _ in 0..5 {
