@@ -7,6 +7,9 @@ pub mod forces;
 pub mod full;
 pub mod lumped;
 pub mod reduced;
+mod step_end;
+
+pub(crate) use step_end::StepEndObservation;
 
 use super::solver::System;
 use crate::engine::control::MeasurementKind;

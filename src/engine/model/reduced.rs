@@ -8,7 +8,7 @@
 use super::environment::Environment;
 use super::forces::Sink;
 use super::lumped::{tau_for, Cols, DynamicBrake, Lumped};
-use super::{ControllerObservation, Observation, TrainModel, WorkTerms};
+use super::{ControllerObservation, Observation, StepEndObservation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::MotorKind;
 use crate::engine::contact::{normalized_creep, Ellipse};
@@ -41,6 +41,8 @@ pub struct ReducedModel {
     env: Environment,
     scenario: Scenario,
     momentum: Vec<(usize, f64)>,
+    /// What the last evaluation at a step's end observed, for the observer's reading.
+    step_end: StepEndObservation,
 }
 
 impl ReducedModel {
@@ -103,6 +105,20 @@ impl ReducedModel {
             env,
             scenario: s.clone(),
             momentum: s.vehicles.iter().enumerate().map(|(i, v)| (np + i, v.total_mass_kg() / total)).collect(),
+            step_end: StepEndObservation::default(),
+        }
+    }
+
+    /// Sizes `o` for this consist and clears what [`ReducedModel::evaluate`] sums into it.
+    fn prepare_observation(&self, o: &mut Observation) {
+        let n = self.cars.len();
+        if o.normalized_creep.len() != n {
+            *o = Observation::for_consist(&self.axle_counts());
+        }
+        o.controllers.clear();
+        o.shoe_force_n = 0.0;
+        if self.env.pneumatic.is_some() && o.cylinder_kpa.len() != n {
+            o.cylinder_kpa = vec![0.0; n];
         }
     }
 
@@ -325,6 +341,13 @@ impl System for ReducedModel {
         let mut sink = Sink { dudt, jac };
         self.evaluate(t, y, &mut sink, None);
     }
+    fn eval_at_step_end(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        self.step_end.keep(t, y, |o| {
+            self.prepare_observation(o);
+            dudt.iter_mut().for_each(|v| *v = 0.0);
+            self.evaluate(t, y, &mut Sink { dudt, jac }, Some(o));
+        });
+    }
     fn elimination_order(&self) -> Vec<usize> {
         // Reference models first (each couples to its own locomotive only), then the chain.
         let n = self.cars.len();
@@ -365,18 +388,15 @@ impl TrainModel for ReducedModel {
     }
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
         let n = self.cars.len();
-        if o.normalized_creep.len() != n {
-            *o = Observation::for_consist(&self.axle_counts());
-        }
-        o.controllers.clear();
-        o.shoe_force_n = 0.0;
-        if self.env.pneumatic.is_some() && o.cylinder_kpa.len() != n {
-            o.cylinder_kpa = vec![0.0; n];
-        }
         let np = n + self.n_ctrl;
-        let mut scratch = vec![0.0; np];
-        let mut sink = Sink { dudt: &mut scratch, jac: None };
-        self.evaluate(t, y, &mut sink, Some(o));
+        // An accepted step's end was observed by the pass that evaluated it; anywhere else
+        // (trace samples, the two sides of a landing) the model is evaluated here.
+        if !self.step_end.take(t, y, o) {
+            self.prepare_observation(o);
+            let mut scratch = vec![0.0; np];
+            let mut sink = Sink { dudt: &mut scratch, jac: None };
+            self.evaluate(t, y, &mut sink, Some(o));
+        }
         o.front_position_m = y[0];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();

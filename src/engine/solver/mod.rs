@@ -67,6 +67,12 @@ pub trait System {
     fn rate_index(&self) -> &[usize];
     /// Rates of the u block at (t, y); with `jac`, also ∂(du/dt)/∂y.
     fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>);
+    /// [`System::eval`] at the end of a step being tried, where an accepted step's observation
+    /// will be read. A model may keep what this pass computes so that observing the same
+    /// (t, y) afterwards costs no second evaluation; by default it is `eval`.
+    fn eval_at_step_end(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        self.eval(t, y, dudt, jac)
+    }
     /// A fill-reducing elimination order of the u block (a permutation of 0..n−n_pos).
     fn elimination_order(&self) -> Vec<usize>;
     /// Absolute tolerance per state.

@@ -253,6 +253,17 @@ fn eval_full(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64
     sys.eval(t, y, du, jac);
 }
 
+/// [`eval_full`] through [`System::eval_at_step_end`]: at a step's end, where the observer
+/// reads an accepted step.
+fn eval_full_at_end(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
+    let np = rate.len();
+    let (dp, du) = out.split_at_mut(np);
+    for (j, &r) in rate.iter().enumerate() {
+        dp[j] = y[np + r];
+    }
+    sys.eval_at_step_end(t, y, du, jac);
+}
+
 impl Method<'_> {
     fn eval_full(&self, t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
         eval_full(self.sys, &self.rate, t, y, out, jac);
@@ -411,14 +422,16 @@ impl Method<'_> {
             ynew[i] = y[i] + h * k2[i];
         }
         // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
-        let t_end_eval = if landing { t + h - 1e-9 * h } else { t + h };
-        if let Some(j) = jac_end {
+        // Off a landing this is the point the observer reads if the step is accepted.
+        if landing {
+            self.eval_full(t + h - 1e-9 * h, ynew, f2, None);
+        } else if let Some(j) = jac_end {
             j.begin();
-            self.eval_full(t_end_eval, ynew, f2, Some(&mut *j));
+            eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, Some(&mut *j));
             j.finish();
             stats.jacobian_evals += 1;
         } else {
-            self.eval_full(t_end_eval, ynew, f2, None);
+            eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, None);
         }
         // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
         for i in 0..n {
@@ -632,7 +645,7 @@ pub fn integrate_with(
                     stats.rhs_evals += 1;
                 } else {
                     jac_next.begin();
-                    eval_full(sys, &method.rate, t_new, &ynew, &mut f2, Some(&mut jac_next));
+                    eval_full_at_end(sys, &method.rate, t_new, &ynew, &mut f2, Some(&mut jac_next));
                     jac_next.finish();
                     stats.jacobian_evals += 1;
                     stats.rhs_evals += 1;

@@ -119,6 +119,7 @@ impl FullModel {
             env: Environment::new(s),
             scenario: s.clone(),
             momentum,
+            step_end: Default::default(),
         }
     }
 }

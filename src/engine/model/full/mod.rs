@@ -30,6 +30,7 @@ mod tests;
 use super::environment::Environment;
 use super::lumped::Lumped;
 use super::ControllerObservation;
+use super::StepEndObservation;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::contact::CreepForce;
 use crate::engine::control::calibration::CalibrationCurve;
@@ -186,6 +187,8 @@ pub struct FullModel {
     env: Environment,
     scenario: Scenario,
     momentum: Vec<(usize, f64)>,
+    /// What the last evaluation at a step's end observed, for the observer's reading.
+    step_end: StepEndObservation,
 }
 
 impl FullModel {

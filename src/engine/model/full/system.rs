@@ -22,6 +22,13 @@ impl System for FullModel {
         let mut sink = Sink { dudt, jac };
         self.evaluate(t, y, &mut sink, None);
     }
+    fn eval_at_step_end(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        self.step_end.keep(t, y, |o| {
+            self.prepare_observation(o);
+            dudt.iter_mut().for_each(|v| *v = 0.0);
+            self.evaluate(t, y, &mut Sink { dudt, jac }, Some(o));
+        });
+    }
     fn elimination_order(&self) -> Vec<usize> {
         let mut order = Vec::with_capacity(self.n - self.n_pos);
         for (i, c) in self.cars.iter().enumerate().filter(|(_, c)| c.lumped.is_none()) {
@@ -147,6 +154,19 @@ impl System for FullModel {
     }
 }
 
+impl FullModel {
+    /// Sizes `o` for this consist and clears what [`FullModel::evaluate`] sums into it.
+    fn prepare_observation(&self, o: &mut Observation) {
+        if o.normalized_creep.len() != self.cars.len() {
+            *o = Observation::for_consist(&self.axle_counts());
+        }
+        o.shoe_force_n = 0.0;
+        if self.env.pneumatic.is_some() && o.cylinder_kpa.len() != self.cars.len() {
+            o.cylinder_kpa = vec![0.0; self.cars.len()];
+        }
+    }
+}
+
 impl TrainModel for FullModel {
     fn initial_state(&self) -> Vec<f64> {
         let v0 = self.scenario.initial_speed_mps;
@@ -186,16 +206,15 @@ impl TrainModel for FullModel {
     }
 
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation) {
-        if o.normalized_creep.len() != self.cars.len() {
-            *o = Observation::for_consist(&self.axle_counts());
+        // An accepted step's end was observed by the pass that evaluated it; anywhere else
+        // (trace samples, the two sides of a landing) the model is evaluated here.
+        let seen = self.step_end.take(t, y, o);
+        if !seen {
+            self.prepare_observation(o);
+            let mut scratch = vec![0.0; self.n - self.n_pos];
+            let mut sink = Sink { dudt: &mut scratch, jac: None };
+            self.evaluate(t, y, &mut sink, Some(o));
         }
-        o.shoe_force_n = 0.0;
-        if self.env.pneumatic.is_some() && o.cylinder_kpa.len() != self.cars.len() {
-            o.cylinder_kpa = vec![0.0; self.cars.len()];
-        }
-        let mut scratch = vec![0.0; self.n - self.n_pos];
-        let mut sink = Sink { dudt: &mut scratch, jac: None };
-        self.evaluate(t, y, &mut sink, Some(o));
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
         o.mean_accel_mps2 = self.momentum.iter().map(|&(i, w)| w * dydt[i]).sum();
