@@ -11,5 +11,5 @@ pub mod spacing;
 pub mod uncertainty;
 
 pub use distribution::{Distribution, Histogram, Quantile};
-pub use screening::{Sampled, SamplingReport, Scheme};
+pub use screening::{screen, Sampled, SamplingReport, Scheme, ScreeningParams};
 pub use uncertainty::{perturb, sample_distances, Factors, Uncertainty};

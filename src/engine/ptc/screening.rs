@@ -9,6 +9,7 @@
 //!    through every simulated draw) is fitted to it. Its largest error on further draws it had
 //!    not seen, per unit of distance from the nearest simulated draw, sets each draw's margin ε
 //!    (ln distance; far from any simulated draw, wider); the surrogate is refitted each round.
+//!    The first draws checked are those the design's surrogate puts nearest the reported values.
 //! 2. Every draw is ranked by its simulated value where it has one and by the surrogate where it
 //!    has not. The values a quantile reports sit at three ranks (its own and its interval's
 //!    ends); within ε of each such value is where a wrong surrogate could change the answer, so
@@ -22,8 +23,8 @@
 //! What it costs: the mean, sd and histogram use the surrogate's value for the unsimulated
 //! draws (the report says how many were simulated and the surrogate's largest observed error),
 //! and the equality with the plain sampler rests on the surrogate's error staying below ε where
-//! it was not checked. A draw that does not stop, or a band that takes more than half of the
-//! draws, sends the rest of the draws to full simulation.
+//! it was not checked. A draw that does not stop, or a band that would take the simulated share
+//! past [`MAX_SCREENED_SHARE`], sends the rest of the draws to full simulation.
 
 use super::uncertainty::{perturb, Factors, Uncertainty};
 use crate::engine::predict::{predict, Budget, EngineError};
@@ -36,12 +37,16 @@ use utoipa::ToSchema;
 pub const MARGIN_PER_ERROR: f64 = 3.0;
 /// The smallest margin (ln distance, -): 0.02 %, above the integrator's noise at rtol ≤ 1e-5.
 pub const MARGIN_FLOOR: f64 = 2e-4;
-/// Share of the draws past which screening stops and simulates every draw (-).
-pub const MAX_SCREENED_SHARE: f64 = 0.5;
-/// Draws simulated to check the surrogate before it screens (besides its design).
+/// Share of the draws past which screening stops and simulates every draw (-). (At 0.5, four
+/// confidence levels on the 4-car MRAC stop gave up in a quarter of the seeds with 500 draws
+/// simulated, to simulate all 1,000; `tests/screening_replay.rs`.)
+pub const MAX_SCREENED_SHARE: f64 = 0.8;
+/// Draws simulated to check the surrogate before it screens (besides its design): those the
+/// design's surrogate puts nearest the reported values.
 pub const CHECK_SAMPLES: usize = 16;
-/// Design draws per varying factor, at least [`DESIGN_MIN`].
-pub const DESIGN_PER_FACTOR: usize = 10;
+/// Design draws per varying factor, at least [`DESIGN_MIN`]. (10 took a fifth more runs at P95
+/// and gave a smaller worst safety on the replayed draws; `tests/screening_replay.rs`.)
+pub const DESIGN_PER_FACTOR: usize = 6;
 /// Fewest design draws.
 pub const DESIGN_MIN: usize = 12;
 /// Simulated draws past which the surrogate is no longer refitted (its dense solve grows as the
@@ -49,6 +54,43 @@ pub const DESIGN_MIN: usize = 12;
 pub const MAX_CENTRES: usize = 400;
 /// Draws below which screening cannot pay for its design; every draw is simulated.
 pub const MIN_SCREENED_SAMPLES: usize = 100;
+
+/// The screening's knobs, the constants above by default; other values are for replaying
+/// recorded distances ([`screen`]) to measure what a setting costs and risks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScreeningParams {
+    /// [`MARGIN_PER_ERROR`].
+    pub margin_per_error: f64,
+    /// [`CHECK_SAMPLES`].
+    pub check_samples: usize,
+    /// [`DESIGN_PER_FACTOR`].
+    pub design_per_factor: usize,
+    /// [`DESIGN_MIN`].
+    pub design_min: usize,
+    /// [`MAX_SCREENED_SHARE`].
+    pub max_screened_share: f64,
+    /// Whether the first checks are the draws the design's surrogate puts nearest the
+    /// reported values (the default), or the first draws by index (a random subset: the
+    /// setting before 2026-12-15).
+    pub checks_near_reported: bool,
+}
+
+impl Default for ScreeningParams {
+    fn default() -> Self {
+        Self {
+            margin_per_error: MARGIN_PER_ERROR,
+            check_samples: CHECK_SAMPLES,
+            design_per_factor: DESIGN_PER_FACTOR,
+            design_min: DESIGN_MIN,
+            max_screened_share: MAX_SCREENED_SHARE,
+            checks_near_reported: true,
+        }
+    }
+}
+
+/// Simulates the draws at the given indices: each one's stopping distance (m; `None`: did not
+/// stop), in the order asked.
+pub type Simulate<'a> = dyn Fn(&[usize]) -> Result<Vec<Option<f64>>, EngineError> + 'a;
 
 /// How the draws become stopping distances.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
@@ -104,17 +146,31 @@ fn run_all(s: &Scenario, draws: &[Factors], idx: &[usize], budget: &Budget) -> R
 /// The draws of `u` turned into stopping distances by `u`'s scheme, with the quantiles at
 /// `ps` decided by simulated draws.
 pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Result<Sampled, EngineError> {
-    let n = u.samples;
-    let draws: Vec<Factors> = (0..n).map(|i| u.factors(i)).collect();
+    let draws: Vec<Factors> = (0..u.samples).map(|i| u.factors(i)).collect();
+    let simulate = |idx: &[usize]| run_all(s, &draws, idx, budget);
+    screen(u, &draws, ps, &ScreeningParams::default(), &simulate)
+}
+
+/// [`sample`] with the simulation of a draw given: `simulate` answers for `draws` by index.
+/// The engine passes the train's simulation; a replay passes distances recorded once, to
+/// measure the screening's settings against the plain sampler without simulating again.
+pub fn screen(
+    u: &Uncertainty,
+    draws: &[Factors],
+    ps: &[f64],
+    params: &ScreeningParams,
+    simulate: &Simulate,
+) -> Result<Sampled, EngineError> {
+    let n = draws.len();
     let all: Vec<usize> = (0..n).collect();
-    let plain = |scheme| Ok(Sampled::simulated_all(run_all(s, &draws, &all, budget)?, scheme));
+    let plain = |scheme| Ok(Sampled::simulated_all(simulate(&all)?, scheme));
     let active = Active::of(u);
     if u.scheme == Scheme::Plain || u.return_samples || n < MIN_SCREENED_SAMPLES {
         return plain(u.scheme);
     }
     if active.dims() == 0 {
         // Every draw is the nominal scenario, bit for bit: one run answers them all.
-        let d = run_all(s, &draws, &[0], budget)?[0];
+        let d = simulate(&[0])?[0];
         return Ok(Sampled {
             distances_m: vec![d; n],
             report: SamplingReport {
@@ -126,14 +182,14 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
         });
     }
     let x: Vec<Vec<f64>> = draws.iter().map(|f| active.features(f)).collect();
-    let design = maximin(&x, (DESIGN_PER_FACTOR * active.dims()).max(DESIGN_MIN).min(n));
+    let design = maximin(&x, (params.design_per_factor * active.dims()).max(params.design_min).min(n));
     let mut known: Vec<Option<Option<f64>>> = vec![None; n];
-    for (&i, d) in design.iter().zip(run_all(s, &draws, &design, budget)?) {
+    for (&i, d) in design.iter().zip(simulate(&design)?) {
         known[i] = Some(d);
     }
     let give_up = |known: &mut Vec<Option<Option<f64>>>| -> Result<Sampled, EngineError> {
         let rest: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
-        for (&i, d) in rest.iter().zip(run_all(s, &draws, &rest, budget)?) {
+        for (&i, d) in rest.iter().zip(simulate(&rest)?) {
             known[i] = Some(d);
         }
         Ok(Sampled::simulated_all(known.iter().map(|k| k.flatten()).collect(), u.scheme))
@@ -157,12 +213,29 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
         Some((sur, est))
     };
     let Some((mut surrogate, mut est)) = fit(&known, None) else { return give_up(&mut known) };
-    // The first check: draws the fit has not seen, the first of them by index (the draws are
-    // independent, so these are a random subset, where the design is corners and edges).
-    let mut next: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).take(CHECK_SAMPLES).collect();
+    // The first check: draws the fit has not seen, those it puts nearest the reported values,
+    // where its error decides the answer and where they would be simulated anyway (a random
+    // subset, the first by index, measured the error where it matters less and cost a sixth
+    // more runs; `tests/screening_replay.rs`).
     let mut ranks: Vec<usize> = ps.iter().flat_map(|&p| decisive_ranks(n, p)).collect();
     ranks.sort_unstable();
     ranks.dedup();
+    let ranked = |known: &[Option<Option<f64>>], est: &[f64]| -> Vec<f64> {
+        // ln distance for ranking: simulated where known, else the surrogate.
+        let mut order: Vec<f64> = (0..n).map(|i| known[i].flatten().map_or(est[i], f64::ln)).collect();
+        order.sort_by(f64::total_cmp);
+        ranks.iter().map(|&r| order[r - 1]).collect()
+    };
+    let mut next: Vec<usize> = if params.checks_near_reported {
+        let reported = ranked(&known, &est);
+        let gap = |i: usize| reported.iter().map(|v| (est[i] - v).abs()).fold(f64::INFINITY, f64::min);
+        let mut open: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
+        open.sort_by(|&a, &b| gap(a).total_cmp(&gap(b)));
+        open.truncate(params.check_samples);
+        open
+    } else {
+        (0..n).filter(|&i| known[i].is_none()).take(params.check_samples).collect()
+    };
     // The surrogate's error grows with the distance to the nearest simulated draw (it
     // interpolates those), so the margin does: ε_i = MARGIN_PER_ERROR·k·h_i, with k the largest
     // error per distance any check found.
@@ -173,13 +246,13 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
     let mut h = spacing(&known);
     let (mut max_err, mut per_distance, mut widest) = (0.0_f64, 0.0_f64, 0.0_f64);
     while !next.is_empty() {
-        if (known.iter().filter(|k| k.is_some()).count() + next.len()) as f64 > MAX_SCREENED_SHARE * n as f64 {
+        if (known.iter().filter(|k| k.is_some()).count() + next.len()) as f64 > params.max_screened_share * n as f64 {
             return give_up(&mut known);
         }
         // Each run checks the surrogate that chose it, which had not seen it. The error bound
         // is the largest any check found (a refitted surrogate is held to its predecessors':
         // the latest round alone can be a few lucky draws).
-        for (&i, d) in next.iter().zip(run_all(s, &draws, &next, budget)?) {
+        for (&i, d) in next.iter().zip(simulate(&next)?) {
             let Some(d) = d else { return give_up(&mut known) };
             known[i] = Some(Some(d));
             let e = (d.ln() - est[i]).abs();
@@ -189,11 +262,8 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
         let Some(refit) = fit(&known, Some(surrogate)) else { return give_up(&mut known) };
         (surrogate, est) = refit;
         h = spacing(&known);
-        let margin = |i: usize| (MARGIN_PER_ERROR * per_distance * h[i]).max(MARGIN_FLOOR);
-        // ln distance for ranking: simulated where known, else the surrogate.
-        let mut order: Vec<f64> = (0..n).map(|i| known[i].flatten().map_or(est[i], f64::ln)).collect();
-        order.sort_by(f64::total_cmp);
-        let reported: Vec<f64> = ranks.iter().map(|&r| order[r - 1]).collect();
+        let margin = |i: usize| (params.margin_per_error * per_distance * h[i]).max(MARGIN_FLOOR);
+        let reported = ranked(&known, &est);
         next = (0..n)
             .filter(|&i| known[i].is_none() && reported.iter().any(|&v| (est[i] - v).abs() <= margin(i)))
             .collect();
