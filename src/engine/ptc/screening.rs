@@ -44,9 +44,13 @@ pub const MAX_SCREENED_SHARE: f64 = 0.8;
 /// Draws simulated to check the surrogate before it screens (besides its design): those the
 /// design's surrogate puts nearest the reported values.
 pub const CHECK_SAMPLES: usize = 16;
-/// Design draws per varying factor, at least [`DESIGN_MIN`]. (10 took a fifth more runs at P95
-/// and gave a smaller worst safety on the replayed draws; `tests/screening_replay.rs`.)
-pub const DESIGN_PER_FACTOR: usize = 6;
+/// Design draws per varying factor, at least [`DESIGN_MIN`], where several quantiles are
+/// reported: they spread over the distribution, and a surrogate good across it pays.
+pub const DESIGN_PER_FACTOR: usize = 10;
+/// Design draws per varying factor where one quantile is reported: its interval sits in one
+/// tail, where the checks and the band refine the surrogate. (10 took a sixth more runs at P95
+/// on the replayed draws, and came nearer to misjudging one; `tests/screening_replay.rs`.)
+pub const DESIGN_PER_FACTOR_ONE_QUANTILE: usize = 6;
 /// Fewest design draws.
 pub const DESIGN_MIN: usize = 12;
 /// Simulated draws past which the surrogate is no longer refitted (its dense solve grows as the
@@ -65,6 +69,8 @@ pub struct ScreeningParams {
     pub check_samples: usize,
     /// [`DESIGN_PER_FACTOR`].
     pub design_per_factor: usize,
+    /// [`DESIGN_PER_FACTOR_ONE_QUANTILE`].
+    pub design_per_factor_one_quantile: usize,
     /// [`DESIGN_MIN`].
     pub design_min: usize,
     /// [`MAX_SCREENED_SHARE`].
@@ -81,6 +87,7 @@ impl Default for ScreeningParams {
             margin_per_error: MARGIN_PER_ERROR,
             check_samples: CHECK_SAMPLES,
             design_per_factor: DESIGN_PER_FACTOR,
+            design_per_factor_one_quantile: DESIGN_PER_FACTOR_ONE_QUANTILE,
             design_min: DESIGN_MIN,
             max_screened_share: MAX_SCREENED_SHARE,
             checks_near_reported: true,
@@ -182,7 +189,8 @@ pub fn screen(
         });
     }
     let x: Vec<Vec<f64>> = draws.iter().map(|f| active.features(f)).collect();
-    let design = maximin(&x, (params.design_per_factor * active.dims()).max(params.design_min).min(n));
+    let per_factor = if ps.len() == 1 { params.design_per_factor_one_quantile } else { params.design_per_factor };
+    let design = maximin(&x, (per_factor * active.dims()).max(params.design_min).min(n));
     let mut known: Vec<Option<Option<f64>>> = vec![None; n];
     for (&i, d) in design.iter().zip(simulate(&design)?) {
         known[i] = Some(d);
