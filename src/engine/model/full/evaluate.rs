@@ -73,7 +73,8 @@ impl FullModel {
         let mut power = WorkTerms::default();
         let ctrl_out = self.controllers(t, y, sink);
         if let Some(o) = obs.as_deref_mut() {
-            o.controllers = ctrl_out.iter().map(|c| c.obs.clone()).collect();
+            o.controllers.clear();
+            o.controllers.extend(ctrl_out.iter().map(|c| c.obs.clone()));
         }
         for (i, c) in self.cars.iter().enumerate() {
             let at = At { c, np: self.n_pos, y };
