@@ -9,7 +9,7 @@ use super::environment::Environment;
 use super::forces::Sink;
 use super::{Observation, WorkTerms};
 use crate::engine::adhesion::AdhesionAt;
-use crate::engine::contact::normalized_creep;
+use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::vehicle::VehicleParams;
@@ -27,6 +27,9 @@ pub struct Lumped {
     pub mass_kg: f64,
     /// Static normal load of each axle (N).
     pub n0_n: f64,
+    /// Creep stiffness k of one wheel at its static load, half of `n0_n` (N): the observation
+    /// inverts τ = kξ/(μN) for ξ at every step end, and the load never changes here.
+    pub wheel_creep_stiffness_n: f64,
     /// Static mass on each wheelset for the Davis formula (t).
     pub w_ws_t: f64,
     /// Aerodynamic coefficient D (N·s²/m²), zero without drag.
@@ -90,12 +93,14 @@ pub struct DynamicBrake {
 impl Lumped {
     /// Vehicle i of a scenario whose centre starts at `x0_m`.
     pub fn of(s: &Scenario, i: usize, v: &VehicleParams, x0_m: f64) -> Self {
+        let n0_n = v.static_axle_load_n(GRAVITY_MPS2);
         Self {
             index: i,
             x0_m,
             m_eff_kg: v.effective_mass_kg(),
             mass_kg: v.total_mass_kg(),
-            n0_n: v.static_axle_load_n(GRAVITY_MPS2),
+            n0_n,
+            wheel_creep_stiffness_n: wheel_creep_stiffness_n(&s.model.contact.ellipse(), 0.5 * n0_n),
             w_ws_t: Environment::wheelset_mass_t(v),
             drag: Environment::drag_ns2_per_m2(s, v),
             r0_m: v.wheel_radius_m,
@@ -226,16 +231,21 @@ impl Lumped {
         if let Some(o) = obs {
             let i = self.index;
             let fnorm = if cap > 0.0 { (demand.abs() / cap).min(1.0) } else { 0.0 };
-            let xi = if fnorm >= 1.0 { 1.0 } else { creepage_for(env, fnorm, 0.5 * self.n0_n, w.mu.mu) };
-            for q in 0..self.axles {
-                o.normalized_creep[i][q] = fnorm;
-                o.creepage[i][q] = xi;
-                o.axle_load_n[i][q] = self.n0_n;
-                o.axle_speed_mps[i][q] = v;
-                o.mu[i][q] = w.mu.mu;
-                o.dynamic_torque_nm[i][q] = dynb.force_n * self.r0_m;
-                o.air_torque_nm[i][q] = w.air_nm + w.shoe_n * self.r0_m;
-            }
+            let xi = if fnorm >= 1.0 {
+                1.0
+            } else {
+                creepage_for(fnorm, 0.5 * self.n0_n, self.wheel_creep_stiffness_n, w.mu.mu)
+            };
+            // Every axle of a lumped vehicle reads alike: whole rows, not element by element
+            // through two bounds checks each.
+            let q = ..self.axles;
+            o.normalized_creep[i][q].fill(fnorm);
+            o.creepage[i][q].fill(xi);
+            o.axle_load_n[i][q].fill(self.n0_n);
+            o.axle_speed_mps[i][q].fill(v);
+            o.mu[i][q].fill(w.mu.mu);
+            o.dynamic_torque_nm[i][q].fill(dynb.force_n * self.r0_m);
+            o.air_torque_nm[i][q].fill(w.air_nm + w.shoe_n * self.r0_m);
             o.shoe_force_n += k * w.shoe_n.min(cap);
             if let Some(c) = o.cylinder_kpa.get_mut(i) {
                 *c = env.cylinder_kpa(i, t);
@@ -245,15 +255,20 @@ impl Lumped {
     }
 }
 
-/// Creepage that gives a normalized creep force `fnorm` on a wheel: Kalker's f inverted, then
-/// τ = kξ/(μN) solved for ξ.
-fn creepage_for(env: &Environment, fnorm: f64, wheel_load: f64, mu: f64) -> f64 {
+/// Creep stiffness k = C·N^(2/3) of a wheel under `wheel_load` (N).
+fn wheel_creep_stiffness_n(ellipse: &Ellipse, wheel_load: f64) -> f64 {
+    let c = wheel_load.max(1.0).cbrt();
+    ellipse.creep_stiffness_per_load23 * c * c
+}
+
+/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see
+/// [`wheel_creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
+/// solved for ξ.
+fn creepage_for(fnorm: f64, wheel_load: f64, k: f64, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;
     }
     let tau = tau_for(fnorm);
-    let c = wheel_load.max(1.0).cbrt();
-    let k = env.ellipse.creep_stiffness_per_load23 * c * c;
     tau * mu * wheel_load / k
 }
 
