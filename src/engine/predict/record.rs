@@ -87,25 +87,31 @@ impl Creep {
         // Time at the limit by the trapezoid rule over the step's two ends: a μ step lands on
         // a step boundary, and the step before it must not count as spent at the limit.
         let mut any_at_limit = false;
+        // Vehicle by vehicle through its rows (a long reduced consist has hundreds of axles
+        // per step end, and indexing each row twice per axle cost more than the arithmetic).
         for (v, axles) in o.normalized_creep.iter().enumerate() {
-            for (q, &f) in axles.iter().enumerate() {
-                let at = f >= ADHESION_LIMIT && o.axle_speed_mps[v][q] > CREEP_STATS_MIN_SPEED_MPS;
-                let share = 0.5 * (at as u8 as f64 + self.was_at_limit[v][q] as u8 as f64);
-                self.was_at_limit[v][q] = at;
-                if o.axle_speed_mps[v][q] <= CREEP_STATS_MIN_SPEED_MPS {
-                    self.dwell[v][q] = 0.0;
+            let (speed, creepage) = (&o.axle_speed_mps[v][..axles.len()], &o.creepage[v][..axles.len()]);
+            let was_at_limit = &mut self.was_at_limit[v][..axles.len()];
+            let dwell = &mut self.dwell[v][..axles.len()];
+            let peak = &mut self.peak_by_axle[v][..axles.len()];
+            for q in 0..axles.len() {
+                let (f, speed_mps) = (axles[q], speed[q]);
+                let at = f >= ADHESION_LIMIT && speed_mps > CREEP_STATS_MIN_SPEED_MPS;
+                let share = 0.5 * (at as u8 as f64 + was_at_limit[q] as u8 as f64);
+                was_at_limit[q] = at;
+                if speed_mps <= CREEP_STATS_MIN_SPEED_MPS {
+                    dwell[q] = 0.0;
                     continue;
                 }
                 any_at_limit |= at;
-                let p = &mut self.peak_by_axle[v][q];
-                *p = p.max(f);
-                let xi = o.creepage[v][q].abs();
+                peak[q] = peak[q].max(f);
+                let xi = creepage[q].abs();
                 self.max_creepage = self.max_creepage.max(xi);
                 if xi > self.lockup_creepage {
                     self.lockup = true;
                     self.locked_vehicle[v] = true;
                 }
-                let d = &mut self.dwell[v][q];
+                let d = &mut dwell[q];
                 if at {
                     *d += share * dt;
                     if *d > LOCKUP_DWELL_S {
