@@ -13,7 +13,9 @@ pub struct Sink<'a> {
 impl Sink<'_> {
     /// Applies force `f` to rows `targets` (row, coefficient = lever/mass) with the force's
     /// partials `(column of y, ∂f/∂y)`.
-    #[inline]
+    // Always inlined: the callers pass one or two targets and a handful of partials as arrays
+    // of fixed length, and unrolled at the call the loops cost a fraction of a call.
+    #[inline(always)]
     pub fn apply(&mut self, targets: &[(usize, f64)], f: f64, partials: &[(usize, f64)]) {
         for &(r, c) in targets {
             self.dudt[r] += c * f;
