@@ -53,8 +53,13 @@ impl RollingResistance {
     /// The constant part acts as Coulomb friction, smoothed over `eps_mps` so it is
     /// differentiable through standstill.
     pub fn force(&self, tonnes: f64, v: f64, eps_mps: f64) -> (f64, f64) {
+        self.force_at_tanh(tonnes, v, eps_mps, (v / eps_mps).tanh())
+    }
+
+    /// [`Self::force`] given `th` = tanh(v/eps_mps), for a caller that smooths other forces
+    /// through standstill at the same speed.
+    pub fn force_at_tanh(&self, tonnes: f64, v: f64, eps_mps: f64, th: f64) -> (f64, f64) {
         let coulomb = self.per_tonne_n * tonnes + self.per_axle_n;
-        let th = (v / eps_mps).tanh();
         let c = self.per_tonne_speed_ns_per_m * tonnes;
         (coulomb * th + c * v, coulomb * (1.0 - th * th) / eps_mps + c)
     }

@@ -71,6 +71,9 @@ pub struct Wheel {
     pub friction_n: f64,
     /// d(friction_n)/dv (N·s/m).
     pub d_friction: f64,
+    /// tanh(v/ε): how far the Coulomb-like forces (friction brakes, rolling resistance) have
+    /// turned on through standstill at this speed, computed once for all three.
+    pub coulomb_tanh: f64,
 }
 
 /// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
@@ -109,11 +112,10 @@ impl Lumped {
     }
 
     /// The seed's air-brake torque at speed v (N·m) and d/dv.
-    fn air(s: &Scenario, env: &Environment, v: f64) -> (f64, f64) {
+    fn air(s: &Scenario, env: &Environment, v: f64, th: f64) -> (f64, f64) {
         match &s.braking.air_brake {
             Some(ab) => {
                 let (a, d) = ab.schedule(v);
-                let th = (v / env.eps_coulomb_mps).tanh();
                 (a * th, d * th + a * (1.0 - th * th) / env.eps_coulomb_mps)
             }
             None => (0.0, 0.0),
@@ -122,13 +124,12 @@ impl Lumped {
 
     /// Shoe retarding force of one wheelset at the rail (N) and d/dv: the wheel rolls, so its
     /// tread moves at v; smoothed through standstill like the seed's torque.
-    fn shoe(&self, env: &Environment, t: f64, v: f64) -> (f64, f64) {
+    fn shoe(&self, env: &Environment, t: f64, v: f64, th: f64) -> (f64, f64) {
         let fn_n = env.shoe_normal_n(self.index, t);
         if fn_n <= 0.0 {
             return (0.0, 0.0);
         }
         let (ret, dret) = env.air[self.index].retarding_n(fn_n, v.abs());
-        let th = (v / env.eps_coulomb_mps).tanh();
         (ret * th, dret * v.signum() * th + ret * (1.0 - th * th) / env.eps_coulomb_mps)
     }
 
@@ -141,8 +142,9 @@ impl Lumped {
         let ds = &s.model.disturbances;
         let load_factor = disturbance::factor(ds, Target::NormalLoad, t);
         let torque_factor = disturbance::factor(ds, Target::BrakingTorque, t);
-        let (air_nm, dair) = Self::air(s, env, v);
-        let (shoe_n, dshoe) = self.shoe(env, t, v);
+        let th = (v / env.eps_coulomb_mps).tanh();
+        let (air_nm, dair) = Self::air(s, env, v, th);
+        let (shoe_n, dshoe) = self.shoe(env, t, v, th);
         Wheel {
             mu,
             load_factor,
@@ -152,6 +154,7 @@ impl Lumped {
             shoe_n,
             friction_n: air_nm / self.r0_m + shoe_n,
             d_friction: dair / self.r0_m + dshoe,
+            coulomb_tanh: th,
         }
     }
 
@@ -177,7 +180,7 @@ impl Lumped {
         0.5 * if sliding { self.mass_kg } else { self.m_eff_kg } * v * v
     }
 
-    /// Applies the vehicle's own forces to its v row: every axle's creep force (carrying the
+    /// Applies the vehicle's own forces to its v row, `w` being its wheel at y's speed: every axle's creep force (carrying the
     /// brakes up to μN), rolling resistance, drag and grade; adds their power to `power` and,
     /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's, at
     /// the returned [`Self::translating_mass_kg`].
@@ -206,7 +209,7 @@ impl Lumped {
             let sg = demand.signum();
             (cap * sg, n_scaled * w.mu.d_speed * sg, n_scaled * w.mu.d_position * sg, 0.0)
         };
-        let (frr, dfrr) = env.rolling.force(self.w_ws_t, v, env.eps_coulomb_mps);
+        let (frr, dfrr) = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
         let fd = self.drag * v * v.abs();
         let dfd = 2.0 * self.drag * v.abs();
         let k = self.axles as f64;
