@@ -239,16 +239,27 @@ impl Lumped {
             } else {
                 creepage_for(fnorm, 0.5 * self.n0_n, self.wheel_creep_stiffness_n, w.mu.mu)
             };
-            // Every axle of a lumped vehicle reads alike: whole rows, not element by element
-            // through two bounds checks each.
-            let q = ..self.axles;
-            o.normalized_creep[i][q].fill(fnorm);
-            o.creepage[i][q].fill(xi);
-            o.axle_load_n[i][q].fill(self.n0_n);
-            o.axle_speed_mps[i][q].fill(v);
-            o.mu[i][q].fill(w.mu.mu);
-            o.dynamic_torque_nm[i][q].fill(dynb.force_n * self.r0_m);
-            o.air_torque_nm[i][q].fill(w.air_nm + w.shoe_n * self.r0_m);
+            // Every axle of a lumped vehicle reads alike: the rows are cut to length once, then
+            // written together in one pass (seven short fills, or two bounds checks per element,
+            // cost several times the stores).
+            let (dyn_nm, air_nm) = (dynb.force_n * self.r0_m, w.air_nm + w.shoe_n * self.r0_m);
+            let k_ax = self.axles;
+            let nc = &mut o.normalized_creep[i][..k_ax];
+            let cr = &mut o.creepage[i][..k_ax];
+            let load = &mut o.axle_load_n[i][..k_ax];
+            let speed = &mut o.axle_speed_mps[i][..k_ax];
+            let mu = &mut o.mu[i][..k_ax];
+            let dt = &mut o.dynamic_torque_nm[i][..k_ax];
+            let at = &mut o.air_torque_nm[i][..k_ax];
+            for q in 0..k_ax {
+                nc[q] = fnorm;
+                cr[q] = xi;
+                load[q] = self.n0_n;
+                speed[q] = v;
+                mu[q] = w.mu.mu;
+                dt[q] = dyn_nm;
+                at[q] = air_nm;
+            }
             o.shoe_force_n += k * w.shoe_n.min(cap);
             if let Some(c) = o.cylinder_kpa.get_mut(i) {
                 *c = env.cylinder_kpa(i, t);
