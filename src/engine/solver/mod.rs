@@ -48,11 +48,20 @@ impl Jacobian {
         if self.recorded {
             debug_assert_eq!((self.rows[self.cursor] as usize, self.cols[self.cursor] as usize), (row, col));
             self.vals[self.cursor] = v;
+            self.cursor += 1;
         } else {
-            self.rows.push(row as u32);
-            self.cols.push(col as u32);
-            self.vals.push(v);
+            self.record(row, col, v);
         }
+    }
+
+    /// The first evaluation's [`Self::add`]: kept out of line, since every other call takes
+    /// the recorded branch and the pushes would otherwise be inlined at each of them.
+    #[cold]
+    #[inline(never)]
+    fn record(&mut self, row: usize, col: usize, v: f64) {
+        self.rows.push(row as u32);
+        self.cols.push(col as u32);
+        self.vals.push(v);
         self.cursor += 1;
     }
 }
