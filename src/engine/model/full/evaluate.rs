@@ -3,7 +3,7 @@
 //! is the order of the Jacobian's entries, fixed by the first evaluation.
 
 use super::super::forces::Sink;
-use super::super::lumped::{Cols, DynamicBrake, Lumped};
+use super::super::lumped::{Cols, DynamicBrake, Lumped, Wheel};
 use super::super::{Observation, WorkTerms};
 use super::{tb, xb, xw, zb, Car, CtrlOut, FullModel, TC, XC, ZC};
 use crate::engine::brakes::MotorKind;
@@ -75,12 +75,17 @@ impl FullModel {
         if let Some(o) = obs.as_deref_mut() {
             o.controllers = ctrl_out.iter().map(|c| c.obs.clone()).collect();
         }
+        // A lumped vehicle's wheel, found by the coupler from the vehicle ahead (which needs
+        // its translating mass) and reused for its own forces: the same (t, x, v) either way.
+        let mut next_wheel: Option<Wheel> = None;
         for (i, c) in self.cars.iter().enumerate() {
             let at = At { c, np: self.n_pos, y };
             if let Some(l) = &c.lumped {
-                self.lumped_vehicle(&at, l, i, t, sink, &mut power, obs.as_deref_mut());
+                let w =
+                    next_wheel.take().unwrap_or_else(|| l.wheel(&self.scenario, &self.env, t, at.pos(XC), at.vel(XC)));
+                let m = self.lumped_vehicle(&at, l, &w, i, t, sink, &mut power, obs.as_deref_mut());
                 if i + 1 < self.cars.len() {
-                    self.coupler_to_next(&at, i, t, sink, &mut power, obs.as_deref_mut());
+                    next_wheel = self.coupler_to_next(&at, i, t, Some(m), sink, &mut power, obs.as_deref_mut());
                 }
                 continue;
             }
@@ -99,7 +104,7 @@ impl FullModel {
                 self.grade_and_curves(&at, sink, &mut power);
             }
             if i + 1 < self.cars.len() {
-                self.coupler_to_next(&at, i, t, sink, &mut power, obs.as_deref_mut());
+                next_wheel = self.coupler_to_next(&at, i, t, None, sink, &mut power, obs.as_deref_mut());
             }
         }
         if let Some(a) = self.audit_off {
@@ -110,24 +115,25 @@ impl FullModel {
         }
     }
 
-    /// A lumped vehicle under hybrid fidelity: no dynamic brake (only locomotives have one, and
-    /// they stay multibody), the friction brakes carried by quasi-static spin.
+    /// A lumped vehicle under hybrid fidelity, `w` its wheel: no dynamic brake (only
+    /// locomotives have one, and they stay multibody), the friction brakes carried by
+    /// quasi-static spin. Returns the mass its couplers pull (see [`Lumped::apply`]).
     #[allow(clippy::too_many_arguments)]
     fn lumped_vehicle(
         &self,
         at: &At,
         l: &Lumped,
+        w: &Wheel,
         i: usize,
         t: f64,
         sink: &mut Sink,
         power: &mut WorkTerms,
         mut obs: Option<&mut Observation>,
-    ) {
-        let (x, v) = (at.pos(XC), at.vel(XC));
-        let w = l.wheel(&self.scenario, &self.env, t, x, v);
+    ) -> f64 {
+        let v = at.vel(XC);
         let cols = Cols { x: at.p(XC), v: at.u(XC), row: at.r(XC) };
         // The coupler from the front applied this vehicle's share at the same mass.
-        l.apply(&self.env, t, cols, at.y, &w, &DynamicBrake::default(), sink, power, obs.as_deref_mut());
+        let m = l.apply(&self.env, t, cols, at.y, w, &DynamicBrake::default(), sink, power, obs.as_deref_mut());
         if let (Some(o), 0) = (obs, i) {
             // A wagon at the front: no motor, as the multibody wagon reports it.
             let b = &self.scenario.braking;
@@ -136,6 +142,7 @@ impl FullModel {
                 MotorKind::Ac => o.excitation_frequency_hz = Some(b.ac.excitation_frequency_hz(0.0, v / l.r0_m)),
             }
         }
+        m
     }
 
     /// Secondary suspension between the carbody and bogie b, in x (eq 3.2/3.6) and z.
@@ -301,16 +308,20 @@ impl FullModel {
         }
     }
 
-    /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8), pitching both at h4.
+    /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8), pitching both at h4. A lumped
+    /// vehicle i passes the mass [`Lumped::apply`] returned; a lumped vehicle i + 1's wheel,
+    /// found for its mass, is returned for its own turn.
+    #[allow(clippy::too_many_arguments)]
     fn coupler_to_next(
         &self,
         at: &At,
         i: usize,
         t: f64,
+        lumped_mass_kg: Option<f64>,
         sink: &mut Sink,
         power: &mut WorkTerms,
         obs: Option<&mut Observation>,
-    ) {
+    ) -> Option<Wheel> {
         let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
         let d = at.pos(XC) - next.pos(XC);
         let dd = at.vel(XC) - next.vel(XC);
@@ -328,12 +339,23 @@ impl FullModel {
         // pulls whole.
         let mut targets = [(0usize, 0.0); 4];
         let mut n_t = 0;
+        let mut next_wheel = None;
         for (side, sign) in [(at, -1.0), (&next, 1.0)] {
             let p = &side.c.p;
             match &side.c.lumped {
                 Some(l) => {
-                    let w = l.wheel(&self.scenario, &self.env, t, side.pos(XC), side.vel(XC));
-                    targets[n_t] = (side.r(XC), sign / l.translating_mass_kg(&w, &DynamicBrake::default()));
+                    let m = match (sign < 0.0, lumped_mass_kg) {
+                        (true, Some(m)) => m,
+                        _ => {
+                            let w = l.wheel(&self.scenario, &self.env, t, side.pos(XC), side.vel(XC));
+                            let m = l.translating_mass_kg(&w, &DynamicBrake::default());
+                            if sign > 0.0 {
+                                next_wheel = Some(w);
+                            }
+                            m
+                        }
+                    };
+                    targets[n_t] = (side.r(XC), sign / m);
                     n_t += 1;
                 }
                 None => {
@@ -352,5 +374,6 @@ impl FullModel {
         if let Some(o) = obs {
             o.coupler_force_n[i] = cp.force_n;
         }
+        next_wheel
     }
 }
