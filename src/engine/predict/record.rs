@@ -90,28 +90,26 @@ impl Creep {
         // Vehicle by vehicle through its rows (a long reduced consist has hundreds of axles
         // per step end, and indexing each row twice per axle cost more than the arithmetic).
         for (v, axles) in o.normalized_creep.iter().enumerate() {
-            let (speed, creepage) = (&o.axle_speed_mps[v][..axles.len()], &o.creepage[v][..axles.len()]);
-            let was_at_limit = &mut self.was_at_limit[v][..axles.len()];
-            let dwell = &mut self.dwell[v][..axles.len()];
-            let peak = &mut self.peak_by_axle[v][..axles.len()];
-            for q in 0..axles.len() {
-                let (f, speed_mps) = (axles[q], speed[q]);
+            let k = axles.len();
+            let rows = axles.iter().zip(&o.axle_speed_mps[v][..k]).zip(&o.creepage[v][..k]);
+            let state =
+                self.was_at_limit[v][..k].iter_mut().zip(&mut self.dwell[v][..k]).zip(&mut self.peak_by_axle[v][..k]);
+            for (((&f, &speed_mps), &xi), ((was_at_limit, d), p)) in rows.zip(state) {
                 let at = f >= ADHESION_LIMIT && speed_mps > CREEP_STATS_MIN_SPEED_MPS;
-                let share = 0.5 * (at as u8 as f64 + was_at_limit[q] as u8 as f64);
-                was_at_limit[q] = at;
+                let share = 0.5 * (at as u8 as f64 + *was_at_limit as u8 as f64);
+                *was_at_limit = at;
                 if speed_mps <= CREEP_STATS_MIN_SPEED_MPS {
-                    dwell[q] = 0.0;
+                    *d = 0.0;
                     continue;
                 }
                 any_at_limit |= at;
-                peak[q] = peak[q].max(f);
-                let xi = creepage[q].abs();
+                *p = p.max(f);
+                let xi = xi.abs();
                 self.max_creepage = self.max_creepage.max(xi);
                 if xi > self.lockup_creepage {
                     self.lockup = true;
                     self.locked_vehicle[v] = true;
                 }
-                let d = &mut dwell[q];
                 if at {
                     *d += share * dt;
                     if *d > LOCKUP_DWELL_S {
