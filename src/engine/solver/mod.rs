@@ -240,10 +240,11 @@ pub struct Settings {
 
 /// Weighted max-norm of an error estimate.
 pub(crate) fn error_norm(err: &[f64], y0: &[f64], y1: &[f64], atol: &[f64], rtol: f64) -> f64 {
+    let n = err.len();
     let mut m: f64 = 0.0;
-    for i in 0..err.len() {
-        let sc = atol[i] + rtol * y0[i].abs().max(y1[i].abs());
-        let e = (err[i] / sc).abs();
+    for (((&err_i, &atol_i), &y0_i), &y1_i) in err.iter().zip(&atol[..n]).zip(&y0[..n]).zip(&y1[..n]) {
+        let sc = atol_i + rtol * y0_i.abs().max(y1_i.abs());
+        let e = (err_i / sc).abs();
         if e.is_nan() {
             return f64::INFINITY;
         }

@@ -403,23 +403,26 @@ impl Method<'_> {
                 tv[i] = (tv[i] - f0[i]) / dt;
             }
         }
+        // The element-wise loops run over zipped slices cut to n: without a bounds check per
+        // operand they vectorize, and each element is still the same expression.
+        let (y, f0) = (&y[..n], &f0[..n]);
         // k1 = W⁻¹(F0 + hd·T)
-        for i in 0..n {
-            k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
+        for ((k, &f), &d) in k1[..n].iter_mut().zip(f0).zip(&tv[..n]) {
+            *k = f + if time_dep { hd * d } else { 0.0 };
         }
         self.work.solve(self.np, &self.rate, k1);
         // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
-        for i in 0..n {
-            ytmp[i] = y[i] + 0.5 * h * k1[i];
+        for ((yt, &yi), &k) in ytmp[..n].iter_mut().zip(y).zip(&k1[..n]) {
+            *yt = yi + 0.5 * h * k;
         }
         self.eval_full(t + 0.5 * h, ytmp, f1, None);
-        for i in 0..n {
-            k2[i] = f1[i] - k1[i];
+        for ((k, &f), &k1i) in k2[..n].iter_mut().zip(&f1[..n]).zip(&k1[..n]) {
+            *k = f - k1i;
         }
         self.work.solve(self.np, &self.rate, k2);
-        for i in 0..n {
-            k2[i] += k1[i];
-            ynew[i] = y[i] + h * k2[i];
+        for (((k, &k1i), yn), &yi) in k2[..n].iter_mut().zip(&k1[..n]).zip(&mut ynew[..n]).zip(y) {
+            *k += k1i;
+            *yn = yi + h * *k;
         }
         // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
         // Off a landing this is the point the observer reads if the step is accepted.
@@ -434,13 +437,14 @@ impl Method<'_> {
             eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, None);
         }
         // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
-        for i in 0..n {
-            k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
+        let stage_rates = f2[..n].iter().zip(&k2[..n]).zip(&f1[..n]).zip(&k1[..n]).zip(f0).zip(&tv[..n]);
+        for (k, (((((&f2i, &k2i), &f1i), &k1i), &f0i), &d)) in k3[..n].iter_mut().zip(stage_rates) {
+            *k = f2i - E32 * (k2i - f1i) - 2.0 * (k1i - f0i) + if time_dep { hd * d } else { 0.0 };
         }
         self.work.solve(self.np, &self.rate, k3);
         stats.rhs_evals += 2;
-        for i in 0..n {
-            err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
+        for (e, ((&k1i, &k2i), &k3i)) in err[..n].iter_mut().zip(k1[..n].iter().zip(&k2[..n]).zip(&k3[..n])) {
+            *e = h / 6.0 * (k1i - 2.0 * k2i + k3i);
         }
         Ok(error_norm(err, y, ynew, &self.atol, self.rtol))
     }
