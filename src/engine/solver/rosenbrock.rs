@@ -104,10 +104,9 @@ struct Work {
     gp_ptr: Vec<u32>,
     /// Triplet index of each Gp entry.
     gp_src: Vec<u32>,
-    /// Position column of each Gp entry.
-    gp_col: Vec<u32>,
-    /// hγ times each Gp entry, refreshed with each factorization.
-    gp_scaled: Vec<f64>,
+    /// hγ times each Gp entry, refreshed with each factorization, with the entry's position
+    /// column: side by side, so the solve reads one array per row.
+    gp: Vec<(f64, u32)>,
     /// The hγ of the current factorization.
     hd: f64,
     /// The right-hand side and solution in the elimination order.
@@ -151,21 +150,8 @@ impl Work {
             gp_src.extend_from_slice(row);
             gp_ptr.push(gp_src.len() as u32);
         }
-        let gp_col = gp_src.iter().map(|&k| jac.cols[k as usize]).collect();
-        let n_gp = gp_src.len();
-        Self {
-            lu,
-            assembly_init,
-            target,
-            order,
-            gp_ptr,
-            gp_src,
-            gp_col,
-            gp_scaled: vec![0.0; n_gp],
-            hd: 0.0,
-            x: vec![0.0; nu],
-            jac,
-        }
+        let gp = gp_src.iter().map(|&k| (0.0, jac.cols[k as usize])).collect();
+        Self { lu, assembly_init, target, order, gp_ptr, gp_src, gp, hd: 0.0, x: vec![0.0; nu], jac }
     }
 
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
@@ -177,8 +163,8 @@ impl Work {
         for (&t, &j) in self.target.iter().zip(jv) {
             vals[(t & !POS_BIT) as usize] -= scales[(t >> 31) as usize] * j;
         }
-        for (g, &k) in self.gp_scaled.iter_mut().zip(&self.gp_src) {
-            *g = hd * jv[k as usize];
+        for (g, &k) in self.gp.iter_mut().zip(&self.gp_src) {
+            g.0 = hd * jv[k as usize];
         }
         self.hd = hd;
         self.lu.factor()
@@ -189,10 +175,9 @@ impl Work {
     fn solve(&mut self, np: usize, rate: &[usize], r: &mut [f64]) {
         let (rp, ru) = r.split_at_mut(np);
         // x = P·(ru + hd · Gp · rp), row by row in the elimination order.
-        for (i, xi) in self.x.iter_mut().enumerate() {
-            let (a, b) = (self.gp_ptr[i] as usize, self.gp_ptr[i + 1] as usize);
-            let mut acc = ru[self.order[i]];
-            for (&g, &c) in self.gp_scaled[a..b].iter().zip(&self.gp_col[a..b]) {
+        for (xi, (ptr, &row)) in self.x.iter_mut().zip(self.gp_ptr.windows(2).zip(&self.order)) {
+            let mut acc = ru[row];
+            for &(g, c) in &self.gp[ptr[0] as usize..ptr[1] as usize] {
                 acc += g * rp[c as usize];
             }
             *xi = acc;
@@ -202,8 +187,8 @@ impl Work {
             *u = self.x[k];
         }
         let hd = self.hd;
-        for (j, &ri) in rate.iter().enumerate() {
-            rp[j] += hd * ru[ri];
+        for (p, &ri) in rp.iter_mut().zip(rate) {
+            *p += hd * ru[ri];
         }
     }
 }

@@ -179,13 +179,16 @@ impl SparseLu {
     /// component i), for callers that build the right-hand side there directly.
     pub fn solve_permuted(&self, x: &mut [f64]) {
         let (row_ptr, cols, diag, vals) = (&self.row_ptr, &self.cols, &self.diag, &self.vals);
-        for i in 0..self.n {
-            let (s, d) = (row_ptr[i], diag[i]);
+        // Rows as (start, diagonal, end) by zipped windows: no bounds check per row on the
+        // pattern's own arrays.
+        let rows = || row_ptr.windows(2).zip(diag).enumerate();
+        for (i, (ptr, &d)) in rows() {
+            let s = ptr[0];
             let acc: f64 = cols[s..d].iter().zip(&vals[s..d]).map(|(&c, &v)| v * x[c as usize]).sum();
             x[i] -= acc;
         }
-        for i in (0..self.n).rev() {
-            let (d, e) = (diag[i], row_ptr[i + 1]);
+        for (i, (ptr, &d)) in rows().rev() {
+            let e = ptr[1];
             let acc: f64 = cols[d + 1..e].iter().zip(&vals[d + 1..e]).map(|(&c, &v)| v * x[c as usize]).sum();
             x[i] = (x[i] - acc) / vals[d];
         }
