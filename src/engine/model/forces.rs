@@ -22,9 +22,7 @@ impl Sink<'_> {
         }
         if let Some(j) = self.jac.as_deref_mut() {
             for &(r, c) in targets {
-                for &(col, d) in partials {
-                    j.add(r, col, c * d);
-                }
+                j.add_scaled(r, c, partials);
             }
         }
     }

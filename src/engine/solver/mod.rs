@@ -54,6 +54,25 @@ impl Jacobian {
         }
     }
 
+    /// Adds `c·d` at (row of u, column of y) for each `(column, d)` of `partials`, in order:
+    /// [`Self::add`] for a run of entries, with the storage checked once for the run.
+    #[inline]
+    pub fn add_scaled(&mut self, row: usize, c: f64, partials: &[(usize, f64)]) {
+        if !self.recorded {
+            for &(col, d) in partials {
+                self.record(row, col, c * d);
+            }
+            return;
+        }
+        let start = self.cursor;
+        let end = start + partials.len();
+        for (k, (v, &(col, d))) in self.vals[start..end].iter_mut().zip(partials).enumerate() {
+            debug_assert_eq!((self.rows[start + k] as usize, self.cols[start + k] as usize), (row, col));
+            *v = c * d;
+        }
+        self.cursor = end;
+    }
+
     /// The first evaluation's [`Self::add`]: kept out of line, since every other call takes
     /// the recorded branch and the pushes would otherwise be inlined at each of them.
     #[cold]
