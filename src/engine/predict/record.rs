@@ -88,12 +88,16 @@ impl Creep {
         // a step boundary, and the step before it must not count as spent at the limit.
         let mut any_at_limit = false;
         // Vehicle by vehicle through its rows (a long reduced consist has hundreds of axles
-        // per step end, and indexing each row twice per axle cost more than the arithmetic).
+        // per step end, and indexing each row twice per axle cost more than the arithmetic),
+        // the running maximum and the flags in locals rather than read and written through
+        // `self` for every axle.
+        let (lockup_creepage, mut max_creepage, mut lockup) = (self.lockup_creepage, self.max_creepage, self.lockup);
         for (v, axles) in o.normalized_creep.iter().enumerate() {
             let k = axles.len();
             let rows = axles.iter().zip(&o.axle_speed_mps[v][..k]).zip(&o.creepage[v][..k]);
             let state =
                 self.was_at_limit[v][..k].iter_mut().zip(&mut self.dwell[v][..k]).zip(&mut self.peak_by_axle[v][..k]);
+            let mut locked = false;
             for (((&f, &speed_mps), &xi), ((was_at_limit, d), p)) in rows.zip(state) {
                 let at = f >= ADHESION_LIMIT && speed_mps > CREEP_STATS_MIN_SPEED_MPS;
                 let share = 0.5 * (at as u8 as f64 + *was_at_limit as u8 as f64);
@@ -105,22 +109,22 @@ impl Creep {
                 any_at_limit |= at;
                 *p = p.max(f);
                 let xi = xi.abs();
-                self.max_creepage = self.max_creepage.max(xi);
-                if xi > self.lockup_creepage {
-                    self.lockup = true;
-                    self.locked_vehicle[v] = true;
-                }
+                max_creepage = max_creepage.max(xi);
+                locked |= xi > lockup_creepage;
                 if at {
                     *d += share * dt;
-                    if *d > LOCKUP_DWELL_S {
-                        self.lockup = true;
-                        self.locked_vehicle[v] = true;
-                    }
+                    locked |= *d > LOCKUP_DWELL_S;
                 } else {
                     *d = 0.0;
                 }
             }
+            if locked {
+                lockup = true;
+                self.locked_vehicle[v] = true;
+            }
         }
+        self.max_creepage = max_creepage;
+        self.lockup = lockup;
         self.at_limit_s += 0.5 * (any_at_limit as u8 as f64 + self.any_was_at_limit as u8 as f64) * dt;
         self.any_was_at_limit = any_at_limit;
     }
