@@ -9,7 +9,7 @@ use super::environment::Environment;
 use super::forces::Sink;
 use super::{Observation, WorkTerms};
 use crate::engine::adhesion::AdhesionAt;
-use crate::engine::contact::normalized_creep;
+use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::vehicle::VehicleParams;
@@ -27,6 +27,9 @@ pub struct Lumped {
     pub mass_kg: f64,
     /// Static normal load of each axle (N).
     pub n0_n: f64,
+    /// Creep stiffness k of one wheel at its static load, half of `n0_n` (N): the observation
+    /// inverts τ = kξ/(μN) for ξ at every step end, and the load never changes here.
+    pub wheel_creep_stiffness_n: f64,
     /// Static mass on each wheelset for the Davis formula (t).
     pub w_ws_t: f64,
     /// Aerodynamic coefficient D (N·s²/m²), zero without drag.
@@ -68,6 +71,9 @@ pub struct Wheel {
     pub friction_n: f64,
     /// d(friction_n)/dv (N·s/m).
     pub d_friction: f64,
+    /// tanh(v/ε): how far the Coulomb-like forces (friction brakes, rolling resistance) have
+    /// turned on through standstill at this speed, computed once for all three.
+    pub coulomb_tanh: f64,
 }
 
 /// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
@@ -90,12 +96,14 @@ pub struct DynamicBrake {
 impl Lumped {
     /// Vehicle i of a scenario whose centre starts at `x0_m`.
     pub fn of(s: &Scenario, i: usize, v: &VehicleParams, x0_m: f64) -> Self {
+        let n0_n = v.static_axle_load_n(GRAVITY_MPS2);
         Self {
             index: i,
             x0_m,
             m_eff_kg: v.effective_mass_kg(),
             mass_kg: v.total_mass_kg(),
-            n0_n: v.static_axle_load_n(GRAVITY_MPS2),
+            n0_n,
+            wheel_creep_stiffness_n: wheel_creep_stiffness_n(&s.model.contact.ellipse(), 0.5 * n0_n),
             w_ws_t: Environment::wheelset_mass_t(v),
             drag: Environment::drag_ns2_per_m2(s, v),
             r0_m: v.wheel_radius_m,
@@ -104,11 +112,10 @@ impl Lumped {
     }
 
     /// The seed's air-brake torque at speed v (N·m) and d/dv.
-    fn air(s: &Scenario, env: &Environment, v: f64) -> (f64, f64) {
+    fn air(s: &Scenario, env: &Environment, v: f64, th: f64) -> (f64, f64) {
         match &s.braking.air_brake {
             Some(ab) => {
                 let (a, d) = ab.schedule(v);
-                let th = (v / env.eps_coulomb_mps).tanh();
                 (a * th, d * th + a * (1.0 - th * th) / env.eps_coulomb_mps)
             }
             None => (0.0, 0.0),
@@ -117,13 +124,12 @@ impl Lumped {
 
     /// Shoe retarding force of one wheelset at the rail (N) and d/dv: the wheel rolls, so its
     /// tread moves at v; smoothed through standstill like the seed's torque.
-    fn shoe(&self, env: &Environment, t: f64, v: f64) -> (f64, f64) {
+    fn shoe(&self, env: &Environment, t: f64, v: f64, th: f64) -> (f64, f64) {
         let fn_n = env.shoe_normal_n(self.index, t);
         if fn_n <= 0.0 {
             return (0.0, 0.0);
         }
         let (ret, dret) = env.air[self.index].retarding_n(fn_n, v.abs());
-        let th = (v / env.eps_coulomb_mps).tanh();
         (ret * th, dret * v.signum() * th + ret * (1.0 - th * th) / env.eps_coulomb_mps)
     }
 
@@ -136,8 +142,9 @@ impl Lumped {
         let ds = &s.model.disturbances;
         let load_factor = disturbance::factor(ds, Target::NormalLoad, t);
         let torque_factor = disturbance::factor(ds, Target::BrakingTorque, t);
-        let (air_nm, dair) = Self::air(s, env, v);
-        let (shoe_n, dshoe) = self.shoe(env, t, v);
+        let th = (v / env.eps_coulomb_mps).tanh();
+        let (air_nm, dair) = Self::air(s, env, v, th);
+        let (shoe_n, dshoe) = self.shoe(env, t, v, th);
         Wheel {
             mu,
             load_factor,
@@ -147,6 +154,7 @@ impl Lumped {
             shoe_n,
             friction_n: air_nm / self.r0_m + shoe_n,
             d_friction: dair / self.r0_m + dshoe,
+            coulomb_tanh: th,
         }
     }
 
@@ -172,7 +180,7 @@ impl Lumped {
         0.5 * if sliding { self.mass_kg } else { self.m_eff_kg } * v * v
     }
 
-    /// Applies the vehicle's own forces to its v row: every axle's creep force (carrying the
+    /// Applies the vehicle's own forces to its v row, `w` being its wheel at y's speed: every axle's creep force (carrying the
     /// brakes up to μN), rolling resistance, drag and grade; adds their power to `power` and,
     /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's, at
     /// the returned [`Self::translating_mass_kg`].
@@ -201,7 +209,7 @@ impl Lumped {
             let sg = demand.signum();
             (cap * sg, n_scaled * w.mu.d_speed * sg, n_scaled * w.mu.d_position * sg, 0.0)
         };
-        let (frr, dfrr) = env.rolling.force(self.w_ws_t, v, env.eps_coulomb_mps);
+        let (frr, dfrr) = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
         let fd = self.drag * v * v.abs();
         let dfd = 2.0 * self.drag * v.abs();
         let k = self.axles as f64;
@@ -226,15 +234,31 @@ impl Lumped {
         if let Some(o) = obs {
             let i = self.index;
             let fnorm = if cap > 0.0 { (demand.abs() / cap).min(1.0) } else { 0.0 };
-            let xi = if fnorm >= 1.0 { 1.0 } else { creepage_for(env, fnorm, 0.5 * self.n0_n, w.mu.mu) };
-            for q in 0..self.axles {
-                o.normalized_creep[i][q] = fnorm;
-                o.creepage[i][q] = xi;
-                o.axle_load_n[i][q] = self.n0_n;
-                o.axle_speed_mps[i][q] = v;
-                o.mu[i][q] = w.mu.mu;
-                o.dynamic_torque_nm[i][q] = dynb.force_n * self.r0_m;
-                o.air_torque_nm[i][q] = w.air_nm + w.shoe_n * self.r0_m;
+            let xi = if fnorm >= 1.0 {
+                1.0
+            } else {
+                creepage_for(fnorm, 0.5 * self.n0_n, self.wheel_creep_stiffness_n, w.mu.mu)
+            };
+            // Every axle of a lumped vehicle reads alike: the rows are cut to length once, then
+            // written together in one pass (seven short fills, or two bounds checks per element,
+            // cost several times the stores).
+            let (dyn_nm, air_nm) = (dynb.force_n * self.r0_m, w.air_nm + w.shoe_n * self.r0_m);
+            let k_ax = self.axles;
+            let nc = &mut o.normalized_creep[i][..k_ax];
+            let cr = &mut o.creepage[i][..k_ax];
+            let load = &mut o.axle_load_n[i][..k_ax];
+            let speed = &mut o.axle_speed_mps[i][..k_ax];
+            let mu = &mut o.mu[i][..k_ax];
+            let dt = &mut o.dynamic_torque_nm[i][..k_ax];
+            let at = &mut o.air_torque_nm[i][..k_ax];
+            for q in 0..k_ax {
+                nc[q] = fnorm;
+                cr[q] = xi;
+                load[q] = self.n0_n;
+                speed[q] = v;
+                mu[q] = w.mu.mu;
+                dt[q] = dyn_nm;
+                at[q] = air_nm;
             }
             o.shoe_force_n += k * w.shoe_n.min(cap);
             if let Some(c) = o.cylinder_kpa.get_mut(i) {
@@ -245,15 +269,20 @@ impl Lumped {
     }
 }
 
-/// Creepage that gives a normalized creep force `fnorm` on a wheel: Kalker's f inverted, then
-/// τ = kξ/(μN) solved for ξ.
-fn creepage_for(env: &Environment, fnorm: f64, wheel_load: f64, mu: f64) -> f64 {
+/// Creep stiffness k = C·N^(2/3) of a wheel under `wheel_load` (N).
+fn wheel_creep_stiffness_n(ellipse: &Ellipse, wheel_load: f64) -> f64 {
+    let c = wheel_load.max(1.0).cbrt();
+    ellipse.creep_stiffness_per_load23 * c * c
+}
+
+/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see
+/// [`wheel_creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
+/// solved for ξ.
+fn creepage_for(fnorm: f64, wheel_load: f64, k: f64, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;
     }
     let tau = tau_for(fnorm);
-    let c = wheel_load.max(1.0).cbrt();
-    let k = env.ellipse.creep_stiffness_per_load23 * c * c;
     tau * mu * wheel_load / k
 }
 

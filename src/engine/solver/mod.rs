@@ -48,11 +48,39 @@ impl Jacobian {
         if self.recorded {
             debug_assert_eq!((self.rows[self.cursor] as usize, self.cols[self.cursor] as usize), (row, col));
             self.vals[self.cursor] = v;
+            self.cursor += 1;
         } else {
-            self.rows.push(row as u32);
-            self.cols.push(col as u32);
-            self.vals.push(v);
+            self.record(row, col, v);
         }
+    }
+
+    /// Adds `c·d` at (row of u, column of y) for each `(column, d)` of `partials`, in order:
+    /// [`Self::add`] for a run of entries, with the storage checked once for the run.
+    #[inline]
+    pub fn add_scaled(&mut self, row: usize, c: f64, partials: &[(usize, f64)]) {
+        if !self.recorded {
+            for &(col, d) in partials {
+                self.record(row, col, c * d);
+            }
+            return;
+        }
+        let start = self.cursor;
+        let end = start + partials.len();
+        for (k, (v, &(col, d))) in self.vals[start..end].iter_mut().zip(partials).enumerate() {
+            debug_assert_eq!((self.rows[start + k] as usize, self.cols[start + k] as usize), (row, col));
+            *v = c * d;
+        }
+        self.cursor = end;
+    }
+
+    /// The first evaluation's [`Self::add`]: kept out of line, since every other call takes
+    /// the recorded branch and the pushes would otherwise be inlined at each of them.
+    #[cold]
+    #[inline(never)]
+    fn record(&mut self, row: usize, col: usize, v: f64) {
+        self.rows.push(row as u32);
+        self.cols.push(col as u32);
+        self.vals.push(v);
         self.cursor += 1;
     }
 }
@@ -231,10 +259,11 @@ pub struct Settings {
 
 /// Weighted max-norm of an error estimate.
 pub(crate) fn error_norm(err: &[f64], y0: &[f64], y1: &[f64], atol: &[f64], rtol: f64) -> f64 {
+    let n = err.len();
     let mut m: f64 = 0.0;
-    for i in 0..err.len() {
-        let sc = atol[i] + rtol * y0[i].abs().max(y1[i].abs());
-        let e = (err[i] / sc).abs();
+    for (((&err_i, &atol_i), &y0_i), &y1_i) in err.iter().zip(&atol[..n]).zip(&y0[..n]).zip(&y1[..n]) {
+        let sc = atol_i + rtol * y0_i.abs().max(y1_i.abs());
+        let e = (err_i / sc).abs();
         if e.is_nan() {
             return f64::INFINITY;
         }

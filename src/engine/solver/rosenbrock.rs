@@ -104,10 +104,9 @@ struct Work {
     gp_ptr: Vec<u32>,
     /// Triplet index of each Gp entry.
     gp_src: Vec<u32>,
-    /// Position column of each Gp entry.
-    gp_col: Vec<u32>,
-    /// hγ times each Gp entry, refreshed with each factorization.
-    gp_scaled: Vec<f64>,
+    /// hγ times each Gp entry, refreshed with each factorization, with the entry's position
+    /// column: side by side, so the solve reads one array per row.
+    gp: Vec<(f64, u32)>,
     /// The hγ of the current factorization.
     hd: f64,
     /// The right-hand side and solution in the elimination order.
@@ -151,21 +150,8 @@ impl Work {
             gp_src.extend_from_slice(row);
             gp_ptr.push(gp_src.len() as u32);
         }
-        let gp_col = gp_src.iter().map(|&k| jac.cols[k as usize]).collect();
-        let n_gp = gp_src.len();
-        Self {
-            lu,
-            assembly_init,
-            target,
-            order,
-            gp_ptr,
-            gp_src,
-            gp_col,
-            gp_scaled: vec![0.0; n_gp],
-            hd: 0.0,
-            x: vec![0.0; nu],
-            jac,
-        }
+        let gp = gp_src.iter().map(|&k| (0.0, jac.cols[k as usize])).collect();
+        Self { lu, assembly_init, target, order, gp_ptr, gp_src, gp, hd: 0.0, x: vec![0.0; nu], jac }
     }
 
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
@@ -177,8 +163,8 @@ impl Work {
         for (&t, &j) in self.target.iter().zip(jv) {
             vals[(t & !POS_BIT) as usize] -= scales[(t >> 31) as usize] * j;
         }
-        for (g, &k) in self.gp_scaled.iter_mut().zip(&self.gp_src) {
-            *g = hd * jv[k as usize];
+        for (g, &k) in self.gp.iter_mut().zip(&self.gp_src) {
+            g.0 = hd * jv[k as usize];
         }
         self.hd = hd;
         self.lu.factor()
@@ -189,10 +175,9 @@ impl Work {
     fn solve(&mut self, np: usize, rate: &[usize], r: &mut [f64]) {
         let (rp, ru) = r.split_at_mut(np);
         // x = P·(ru + hd · Gp · rp), row by row in the elimination order.
-        for (i, xi) in self.x.iter_mut().enumerate() {
-            let (a, b) = (self.gp_ptr[i] as usize, self.gp_ptr[i + 1] as usize);
-            let mut acc = ru[self.order[i]];
-            for (&g, &c) in self.gp_scaled[a..b].iter().zip(&self.gp_col[a..b]) {
+        for (xi, (ptr, &row)) in self.x.iter_mut().zip(self.gp_ptr.windows(2).zip(&self.order)) {
+            let mut acc = ru[row];
+            for &(g, c) in &self.gp[ptr[0] as usize..ptr[1] as usize] {
                 acc += g * rp[c as usize];
             }
             *xi = acc;
@@ -202,8 +187,8 @@ impl Work {
             *u = self.x[k];
         }
         let hd = self.hd;
-        for (j, &ri) in rate.iter().enumerate() {
-            rp[j] += hd * ru[ri];
+        for (p, &ri) in rp.iter_mut().zip(rate) {
+            *p += hd * ru[ri];
         }
     }
 }
@@ -403,23 +388,26 @@ impl Method<'_> {
                 tv[i] = (tv[i] - f0[i]) / dt;
             }
         }
+        // The element-wise loops run over zipped slices cut to n: without a bounds check per
+        // operand they vectorize, and each element is still the same expression.
+        let (y, f0) = (&y[..n], &f0[..n]);
         // k1 = W⁻¹(F0 + hd·T)
-        for i in 0..n {
-            k1[i] = f0[i] + if time_dep { hd * tv[i] } else { 0.0 };
+        for ((k, &f), &d) in k1[..n].iter_mut().zip(f0).zip(&tv[..n]) {
+            *k = f + if time_dep { hd * d } else { 0.0 };
         }
         self.work.solve(self.np, &self.rate, k1);
         // F1 = f(t + h/2, y + h/2·k1); k2 = W⁻¹(F1 − k1) + k1
-        for i in 0..n {
-            ytmp[i] = y[i] + 0.5 * h * k1[i];
+        for ((yt, &yi), &k) in ytmp[..n].iter_mut().zip(y).zip(&k1[..n]) {
+            *yt = yi + 0.5 * h * k;
         }
         self.eval_full(t + 0.5 * h, ytmp, f1, None);
-        for i in 0..n {
-            k2[i] = f1[i] - k1[i];
+        for ((k, &f), &k1i) in k2[..n].iter_mut().zip(&f1[..n]).zip(&k1[..n]) {
+            *k = f - k1i;
         }
         self.work.solve(self.np, &self.rate, k2);
-        for i in 0..n {
-            k2[i] += k1[i];
-            ynew[i] = y[i] + h * k2[i];
+        for (((k, &k1i), yn), &yi) in k2[..n].iter_mut().zip(&k1[..n]).zip(&mut ynew[..n]).zip(y) {
+            *k += k1i;
+            *yn = yi + h * *k;
         }
         // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
         // Off a landing this is the point the observer reads if the step is accepted.
@@ -434,13 +422,14 @@ impl Method<'_> {
             eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, None);
         }
         // k3 = W⁻¹[F2 − e32(k2 − F1) − 2(k1 − F0) + hd·T]
-        for i in 0..n {
-            k3[i] = f2[i] - E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i]) + if time_dep { hd * tv[i] } else { 0.0 };
+        let stage_rates = f2[..n].iter().zip(&k2[..n]).zip(&f1[..n]).zip(&k1[..n]).zip(f0).zip(&tv[..n]);
+        for (k, (((((&f2i, &k2i), &f1i), &k1i), &f0i), &d)) in k3[..n].iter_mut().zip(stage_rates) {
+            *k = f2i - E32 * (k2i - f1i) - 2.0 * (k1i - f0i) + if time_dep { hd * d } else { 0.0 };
         }
         self.work.solve(self.np, &self.rate, k3);
         stats.rhs_evals += 2;
-        for i in 0..n {
-            err[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
+        for (e, ((&k1i, &k2i), &k3i)) in err[..n].iter_mut().zip(k1[..n].iter().zip(&k2[..n]).zip(&k3[..n])) {
+            *e = h / 6.0 * (k1i - 2.0 * k2i + k3i);
         }
         Ok(error_norm(err, y, ynew, &self.atol, self.rtol))
     }
