@@ -64,3 +64,24 @@ pub fn air_scenario(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumati
     s.model.fidelity = fidelity;
     s
 }
+
+/// The snapshot committed at `path`, to compare `now` with; `None` after writing `now` there
+/// instead when `UPDATE_SNAPSHOTS` is set (a deliberate regeneration, to be explained in the
+/// commit).
+pub fn snapshot(path: &str, now: &Value) -> Option<Value> {
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+        std::fs::write(path, serde_json::to_string_pretty(now).unwrap() + "\n").unwrap();
+        return None;
+    }
+    Some(serde_json::from_str(&std::fs::read_to_string(path).expect("snapshot committed")).unwrap())
+}
+
+/// Every entry of the object `now` equals the snapshot's at `path` (see [`snapshot`]), and no
+/// entry was added or removed.
+pub fn assert_matches_snapshot(path: &str, now: &Value) {
+    let Some(before) = snapshot(path, now) else { return };
+    assert_eq!(now.as_object().unwrap().len(), before.as_object().unwrap().len(), "cases added or removed");
+    for (key, value) in now.as_object().unwrap() {
+        assert_eq!(value, &before[key], "{key}: an answer moved; if intended, regenerate and say why");
+    }
+}

@@ -107,14 +107,5 @@ fn lumped_vehicles_give_the_recorded_answers_to_the_bit() {
         let p = serde_json::to_value(run(&scenario(request))).unwrap();
         now.insert(id.to_string(), digest(&p));
     }
-    let now = Value::Object(now);
-    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
-        std::fs::write(path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
-        return;
-    }
-    let before: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("snapshot committed")).unwrap();
-    assert_eq!(now.as_object().unwrap().len(), before.as_object().unwrap().len(), "cases added or removed");
-    for (id, value) in now.as_object().unwrap() {
-        assert_eq!(value, &before[id], "{id}: an answer moved; if intended, regenerate and say why");
-    }
+    assert_matches_snapshot(path, &Value::Object(now));
 }

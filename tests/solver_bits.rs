@@ -60,14 +60,5 @@ fn implicit_methods_give_the_recorded_answers_to_the_bit() {
             now.insert(format!("{id}/{name}"), answer(&s));
         }
     }
-    let now = Value::Object(now);
-    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
-        std::fs::write(path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
-        return;
-    }
-    let before: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("snapshot committed")).unwrap();
-    assert_eq!(now.as_object().unwrap().len(), before.as_object().unwrap().len(), "cases added or removed");
-    for (key, value) in now.as_object().unwrap() {
-        assert_eq!(value, &before[key], "{key}: an answer moved; if intended, regenerate and say why");
-    }
+    assert_matches_snapshot(path, &Value::Object(now));
 }

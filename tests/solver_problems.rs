@@ -5,6 +5,9 @@
 //! (`tests/data/solver-problems.json`): a change of the step-size control shows in review.
 //! Regenerate deliberately with `UPDATE_SNAPSHOTS=1 cargo test --release --test solver_problems`.
 
+mod common;
+
+use common::snapshot;
 use ptc_brake::engine::solver::{explicit, rosenbrock, Flow, Jacobian, Settings, SolveError, Stats, StepView, System};
 use serde_json::{json, Value};
 
@@ -173,11 +176,7 @@ fn integrators_meet_exact_solutions_and_their_step_counts_are_the_snapshot() {
         );
     }
     let now = Value::Object(now);
-    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
-        std::fs::write(path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
-        return;
-    }
-    let before: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("snapshot committed")).unwrap();
+    let Some(before) = snapshot(path, &now) else { return };
     assert_eq!(now, before, "step counts changed; if intended, regenerate the snapshot");
 }
 

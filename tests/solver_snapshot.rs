@@ -26,11 +26,7 @@ fn solver_statistics_match_the_snapshot() {
         );
     }
     let now = Value::Object(now);
-    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
-        std::fs::write(path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
-        return;
-    }
-    let before: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("snapshot committed")).unwrap();
+    let Some(before) = snapshot(path, &now) else { return };
     for id in CASES {
         assert_eq!(now[id], before[id], "{id}: solver statistics changed; if intended, regenerate the snapshot");
     }

@@ -230,23 +230,24 @@ struct Method<'a> {
 
 /// dy/dt at (t, y), with ∂(du/dt)/∂y into `jac` when given.
 fn eval_full(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
-    let np = rate.len();
-    let (dp, du) = out.split_at_mut(np);
-    for (j, &r) in rate.iter().enumerate() {
-        dp[j] = y[np + r];
-    }
-    sys.eval(t, y, du, jac);
+    sys.eval(t, y, position_rates(rate, y, out), jac);
 }
 
 /// [`eval_full`] through [`System::eval_at_step_end`]: at a step's end, where the observer
 /// reads an accepted step.
 fn eval_full_at_end(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
+    sys.eval_at_step_end(t, y, position_rates(rate, y, out), jac);
+}
+
+/// Writes the positions' rates (states of y) into the first block of `out`; the u block, left
+/// for the model's rates.
+fn position_rates<'o>(rate: &[usize], y: &[f64], out: &'o mut [f64]) -> &'o mut [f64] {
     let np = rate.len();
     let (dp, du) = out.split_at_mut(np);
     for (j, &r) in rate.iter().enumerate() {
         dp[j] = y[np + r];
     }
-    sys.eval_at_step_end(t, y, du, jac);
+    du
 }
 
 impl Method<'_> {
