@@ -428,6 +428,50 @@ fn solve(mut a: Vec<Vec<f64>>, mut r: Vec<f64>) -> Option<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::ptc::distribution::summarize;
+
+    /// A stopping distance that hands over from the brakes' limit to adhesion's over about
+    /// 40 m, as a function of the draw's factors: screening through a simulation that is this
+    /// function must report the plain sampler's quantiles and intervals, for a fraction of the
+    /// calls.
+    fn kinked_m(f: &Factors) -> f64 {
+        let braking = 900.0 * f.mass / f.brake_force;
+        let adhesion = 850.0 * f.mass / f.adhesion;
+        let smooth_max = 0.5 * (braking + adhesion + ((braking - adhesion).powi(2) + 40.0_f64.powi(2)).sqrt());
+        smooth_max * (1.0 + 0.02 * (f.mass - 1.0).powi(2))
+    }
+
+    #[test]
+    fn screening_a_known_function_reports_the_plain_quantiles_for_few_calls() {
+        // Measured 191 and 733 calls (the settings before 2026-12-15: 183, and 1,000 after giving
+        // up at half); 800 and more would mean it gave up screening.
+        for (confidence, at_most) in [(vec![0.95], 300), (vec![0.5, 0.9, 0.95, 0.99], 799)] {
+            let u = Uncertainty {
+                adhesion_relative_sd: 0.15,
+                mass_relative_sd: 0.03,
+                brake_force_relative_sd: 0.1,
+                samples: 1000,
+                seed: 3,
+                confidence,
+                ..Default::default()
+            };
+            let draws: Vec<Factors> = (0..u.samples).map(|i| u.factors(i)).collect();
+            let calls = std::cell::Cell::new(0);
+            let simulate = |idx: &[usize]| {
+                calls.set(calls.get() + idx.len());
+                Ok(idx.iter().map(|&i| Some(kinked_m(&draws[i]))).collect())
+            };
+            let screened = screen(&u, &draws, &u.confidence, &ScreeningParams::default(), &simulate).unwrap();
+            let truth: Vec<Option<f64>> = draws.iter().map(|f| Some(kinked_m(f))).collect();
+            let plain = summarize(None, &Sampled::simulated_all(truth, Scheme::Plain), &u);
+            let got = summarize(None, &screened, &u);
+            for (p, q) in plain.quantiles.iter().zip(&got.quantiles) {
+                assert_eq!((p.stopping_distance_m, p.ci95_m), (q.stopping_distance_m, q.ci95_m), "p {}", p.p);
+            }
+            assert_eq!(screened.report.simulated, calls.get(), "every call is reported");
+            assert!(calls.get() <= at_most, "{} levels: {} calls", u.confidence.len(), calls.get());
+        }
+    }
 
     #[test]
     fn surrogate_interpolates_and_reproduces_a_linear_function() {
