@@ -38,8 +38,8 @@ pub const MARGIN_PER_ERROR: f64 = 3.0;
 /// The smallest margin (ln distance, -): 0.02 %, above the integrator's noise at rtol ≤ 1e-5.
 pub const MARGIN_FLOOR: f64 = 2e-4;
 /// Share of the draws past which screening stops and simulates every draw (-). (At 0.5, four
-/// confidence levels on the 4-car MRAC stop gave up in a quarter of the seeds with 500 draws
-/// simulated, to simulate all 1,000; `tests/screening_replay.rs`.)
+/// confidence levels on the 4-car MRAC stops gave up in 5 of 16 replayed samplings, each after
+/// about 500 draws, to simulate all 1,000; `tests/screening_replay.rs`.)
 pub const MAX_SCREENED_SHARE: f64 = 0.8;
 /// Draws simulated to check the surrogate before it screens (besides its design): those the
 /// design's surrogate puts nearest the reported values.
