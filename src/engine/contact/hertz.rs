@@ -122,6 +122,14 @@ impl Ellipse {
         let c = self.scale * wheel_load_n.max(0.0).cbrt();
         (self.m * c, self.n * c)
     }
+
+    /// Creep stiffness k = πabG/(3φ) of a wheel under `wheel_load_n` (N, clamped at 1 N):
+    /// [`Self::creep_stiffness_per_load23`] times N^(2/3), as a·b ∝ N^(2/3) and φ depends on b/a
+    /// only (N).
+    pub fn creep_stiffness_n(&self, wheel_load_n: f64) -> f64 {
+        let c = wheel_load_n.max(1.0).cbrt();
+        self.creep_stiffness_per_load23 * c * c
+    }
 }
 
 #[cfg(test)]

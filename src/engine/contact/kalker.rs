@@ -92,9 +92,7 @@ pub fn creep_force(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64)
 /// [`creep_force`] forms them): a pass without a Jacobian reads nothing else.
 pub fn creep_force_with(ellipse: &Ellipse, creepage: f64, wheel_load_n: f64, mu: f64, partials: bool) -> CreepForce {
     let n = wheel_load_n.max(1.0);
-    // a·b ∝ N^(2/3) and φ depends on b/a only, so k = πabG/(3φ) ∝ N^(2/3).
-    let c = n.cbrt();
-    let k = ellipse.creep_stiffness_per_load23 * c * c;
+    let k = ellipse.creep_stiffness_n(n);
     let tau = k * creepage.abs() / (mu * n);
     let (f, df, root) = normalized_creep_with_root(tau);
     let sign = if creepage >= 0.0 { 1.0 } else { -1.0 };

@@ -9,7 +9,7 @@ use super::environment::Environment;
 use super::forces::Sink;
 use super::{Observation, WorkTerms};
 use crate::engine::adhesion::AdhesionAt;
-use crate::engine::contact::{normalized_creep, Ellipse};
+use crate::engine::contact::normalized_creep;
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::vehicle::VehicleParams;
@@ -103,7 +103,7 @@ impl Lumped {
             m_eff_kg: v.effective_mass_kg(),
             mass_kg: v.total_mass_kg(),
             n0_n,
-            wheel_creep_stiffness_n: wheel_creep_stiffness_n(&s.model.contact.ellipse(), 0.5 * n0_n),
+            wheel_creep_stiffness_n: s.model.contact.ellipse().creep_stiffness_n(0.5 * n0_n),
             w_ws_t: Environment::wheelset_mass_t(v),
             drag: Environment::drag_ns2_per_m2(s, v),
             r0_m: v.wheel_radius_m,
@@ -180,9 +180,10 @@ impl Lumped {
         0.5 * if sliding { self.mass_kg } else { self.m_eff_kg } * v * v
     }
 
-    /// Applies the vehicle's own forces to its v row, `w` being its wheel at y's speed: every axle's creep force (carrying the
-    /// brakes up to μN), rolling resistance, drag and grade; adds their power to `power` and,
-    /// when asked, fills the vehicle's axles in the observation. Couplers are the caller's, at
+    /// Applies the vehicle's own forces to its v row, `w` being its wheel at y's speed: every
+    /// axle's creep force (carrying the brakes up to μN), rolling resistance, drag and grade;
+    /// adds their power to `power` and, when asked, fills the vehicle's axles in the
+    /// observation. Couplers are the caller's, at
     /// the returned [`Self::translating_mass_kg`].
     #[allow(clippy::too_many_arguments)]
     pub fn apply(
@@ -269,15 +270,9 @@ impl Lumped {
     }
 }
 
-/// Creep stiffness k = C·N^(2/3) of a wheel under `wheel_load` (N).
-fn wheel_creep_stiffness_n(ellipse: &Ellipse, wheel_load: f64) -> f64 {
-    let c = wheel_load.max(1.0).cbrt();
-    ellipse.creep_stiffness_per_load23 * c * c
-}
-
 /// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see
-/// [`wheel_creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
-/// solved for ξ.
+/// [`crate::engine::contact::Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f
+/// inverted, then τ = kξ/(μN) solved for ξ.
 fn creepage_for(fnorm: f64, wheel_load: f64, k: f64, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;

@@ -279,7 +279,7 @@ impl Reading {
 
     fn new(curve: &CalibrationCurve, ellipse: &Ellipse, axle_load_n: f64, r0: f64) -> Self {
         let nw = 0.5 * axle_load_n;
-        let k = ellipse.creep_stiffness_per_load23 * nw.cbrt() * nw.cbrt();
+        let k = ellipse.creep_stiffness_n(nw);
         // N/S_T = N/(2·r0·k·f'(τ)) for the two wheels; f'(0) = 3π/4.
         let ratio0 = nw / (r0 * k * 0.75 * std::f64::consts::PI);
         let mut r = Self { curve: curve.clone(), ratio0, pairs: Table::linear(vec![(0.0, 0.0)]) };

@@ -379,16 +379,7 @@ impl Method<'_> {
         }
         stats.lu_factorizations += 1;
         let Stages { k1, k2, k3, f1, tv, ytmp, err, .. } = st;
-        // T = ∂f/∂t by a forward difference, only where the model depends on time.
-        let time_dep = self.sys.depends_on_time(t, t + h);
-        if time_dep {
-            let dt = 1e-7 * h.max(1e-6);
-            self.eval_full(t + dt, y, tv, None);
-            stats.rhs_evals += 1;
-            for i in 0..n {
-                tv[i] = (tv[i] - f0[i]) / dt;
-            }
-        }
+        let time_dep = self.time_derivative(t, y, f0, h, tv, stats);
         // The element-wise loops run over zipped slices cut to n: without a bounds check per
         // operand they vectorize, and each element is still the same expression.
         let (y, f0) = (&y[..n], &f0[..n]);
