@@ -90,8 +90,11 @@ fn follow(s: &Scenario, q: &Question, enforcement_m: f64) -> f64 {
     let d = match from_there.uncertainty.take() {
         None => predict(&from_there, &budget).expect("runs").stopping_distance_m,
         Some(u) => {
+            // The draws at the train's own fidelity, not the answer's distance model: the
+            // follower checks the answer by the model it is stated for.
+            from_there.model.distance_fidelity = Some(ptc_brake::engine::scenario::Fidelity::Auto);
             let u = ptc_brake::engine::ptc::Uncertainty { confidence: vec![q.confidence], ..u };
-            let sampled = sample_distances(&from_there, &u, &budget).expect("samples");
+            let sampled = sample_distances(&from_there, &u, None, &budget).expect("samples");
             quantile(&sorted(&sampled.distances_m), q.confidence).stopping_distance_m
         }
     };

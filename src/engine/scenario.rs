@@ -78,9 +78,25 @@ pub enum Fidelity {
     /// The locomotives (motors, controllers, wheel-slip dynamics) as in `Full`, every other
     /// vehicle lumped as in `Reduced`, coupled by the same coupler law.
     Hybrid,
+    /// The train as one body with every vehicle's forces and quasi-static couplers
+    /// ([`crate::engine::model::rigid`]): for the runs whose distance is all that is asked.
+    Rigid,
     /// `Full` for trains of at most [`AUTO_HYBRID_ABOVE_VEHICLES`] vehicles, `Hybrid` for
     /// longer ones (the default).
     Auto,
+}
+
+impl Fidelity {
+    /// The name a request and a report use.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Fidelity::Full => "full",
+            Fidelity::Reduced => "reduced",
+            Fidelity::Hybrid => "hybrid",
+            Fidelity::Rigid => "rigid",
+            Fidelity::Auto => "auto",
+        }
+    }
 }
 
 /// Under `Fidelity::Auto`, trains of more vehicles than this run at hybrid fidelity (-): the
@@ -141,6 +157,9 @@ pub struct ModelOptions {
     /// standstill: the braking distance to a target speed (ptc.md, `POST /enforcement`). At or
     /// below `low_speed_mps` (the default 0) the run goes to standstill as usual.
     pub end_speed_mps: f64,
+    /// Vehicle model of the runs whose distance alone is needed ([`Scenario::distance_fidelity`]);
+    /// `None` (default): `Rigid` where the train runs at hybrid or reduced fidelity.
+    pub distance_fidelity: Option<Fidelity>,
 }
 
 impl Default for ModelOptions {
@@ -160,6 +179,7 @@ impl Default for ModelOptions {
             energy_audit: false,
             disturbances: Vec::new(),
             end_speed_mps: 0.0,
+            distance_fidelity: None,
         }
     }
 }
@@ -200,6 +220,21 @@ impl Scenario {
             Fidelity::Auto if self.vehicles.len() > AUTO_HYBRID_ABOVE_VEHICLES => Fidelity::Hybrid,
             Fidelity::Auto => Fidelity::Full,
             f => f,
+        }
+    }
+
+    /// The vehicle model of the runs whose distance (and verdict) is all that is asked of them:
+    /// the samples of a confidence level, the braking curve's points, the search for a braking
+    /// start. `Rigid` where the train runs at hybrid or reduced fidelity (a long train, where
+    /// rigid agrees with hybrid within 0.1 %, tests/rigid.rs, at a fraction of its cost);
+    /// otherwise the train's own, so a short train's samples keep its wheel-slip dynamics.
+    /// `model.distance_fidelity` overrides it (`Auto` resolving as for the train).
+    pub fn distance_fidelity(&self) -> Fidelity {
+        match (self.model.distance_fidelity, self.fidelity()) {
+            (Some(Fidelity::Auto), own) => own,
+            (Some(f), _) => f,
+            (None, Fidelity::Hybrid | Fidelity::Reduced | Fidelity::Rigid) => Fidelity::Rigid,
+            (None, own) => own,
         }
     }
 

@@ -70,6 +70,8 @@ super::mirror_enum! {
         Reduced,
         /// Locomotives multibody, every other vehicle with one degree of freedom.
         Hybrid,
+        /// The train as one body with every vehicle's forces, couplers quasi-static.
+        Rigid,
         /// `full` up to 8 vehicles, `hybrid` for longer trains.
         Auto,
     }
@@ -159,8 +161,15 @@ fn disturbances(specs: Vec<DisturbanceSpec>, limits: &Limits) -> Result<Vec<Dist
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
     /// `auto` (default: `full` up to 8 vehicles, `hybrid` for longer trains), `full`, `reduced`,
-    /// or `hybrid` (locomotives multibody, wagons reduced). `solver.fidelity` says which ran.
+    /// `hybrid` (locomotives multibody, wagons reduced) or `rigid` (the train as one body with
+    /// every vehicle's forces, couplers quasi-static). `solver.fidelity` says which ran.
     pub fidelity: Option<FidelitySpec>,
+    /// Vehicle model of the runs whose distance alone is needed: the samples of `uncertainty`,
+    /// the braking curve's points and the search for a braking start. Default `rigid` where the
+    /// train runs at `hybrid` or `reduced` (within 0.1 % of hybrid, each sample's distance
+    /// carried to the nominal's model by the two nominal distances' ratio), otherwise the
+    /// train's own fidelity; `auto`: the train's own.
+    pub distance_fidelity: Option<FidelitySpec>,
     /// Coupler law.
     pub coupler: Option<CouplerSpec>,
     /// `arema` (default) or `seed`.
@@ -209,6 +218,7 @@ impl ModelSpec {
             disturbances: disturbances(self.disturbances.unwrap_or_default(), limits)?,
             // Set by `POST /enforcement` for a target speed, not by clients.
             end_speed_mps: d.end_speed_mps,
+            distance_fidelity: self.distance_fidelity.map(Fidelity::from),
         })
     }
 }

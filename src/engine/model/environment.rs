@@ -49,28 +49,15 @@ pub struct Environment {
 impl Environment {
     /// The environment of a scenario.
     pub fn new(s: &Scenario) -> Self {
-        let mut breakpoints: Vec<f64> = s.braking.application.breakpoints().to_vec();
-        breakpoints.extend(s.adhesion.time_breakpoints());
-        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
         let air = s.braking.pneumatic.map(|p| VehicleAir::of_train(&p, &s.vehicles)).unwrap_or_default();
         let mut air_window_s = (f64::INFINITY, f64::NEG_INFINITY);
+        let onsets: Vec<f64> = air.iter().map(|a| a.onset_s).filter(|t| t.is_finite()).collect();
         if let Some(p) = &s.braking.pneumatic {
-            let onsets: Vec<f64> = air.iter().map(|a| a.onset_s).filter(|t| t.is_finite()).collect();
             if !onsets.is_empty() {
                 air_window_s = (onsets.iter().copied().fold(f64::INFINITY, f64::min), p.settled_by_s(&onsets));
             }
-            // Onsets closer than a millisecond share one breakpoint: the kinks between them are
-            // smaller than the step the integrator could take there anyway.
-            let mut sorted = onsets;
-            sorted.sort_by(f64::total_cmp);
-            let mut last = f64::NEG_INFINITY;
-            for t in sorted {
-                if t - last >= AIR_ONSET_MERGE_S {
-                    breakpoints.push(t);
-                    last = t;
-                }
-            }
         }
+        let breakpoints = Self::breakpoints(s, onsets);
         Self {
             adhesion: IndexedAdhesion::new(&s.adhesion),
             track: s.track.clone(),
@@ -85,6 +72,27 @@ impl Environment {
             air_window_s,
             seed_air_torque_nm: s.braking.air_brake.map(|a| a.schedule(0.0).0),
         }
+    }
+
+    /// The times at which a scenario's rates jump: the brake application, μ steps in time,
+    /// disturbance switches, and the air-brake `onsets` given (a kink in each cylinder's
+    /// pressure). Onsets closer than [`AIR_ONSET_MERGE_S`] share one breakpoint: the kinks
+    /// between them are smaller than the step the integrator could take there anyway.
+    pub fn breakpoints(s: &Scenario, mut onsets: Vec<f64>) -> Vec<f64> {
+        let mut breakpoints: Vec<f64> = s.braking.application.breakpoints().to_vec();
+        breakpoints.extend(s.adhesion.time_breakpoints());
+        breakpoints.extend(s.model.disturbances.iter().flat_map(|d| d.switch_times_s.iter().copied()));
+        if s.braking.pneumatic.is_some() {
+            onsets.sort_by(f64::total_cmp);
+            let mut last = f64::NEG_INFINITY;
+            for t in onsets {
+                if t - last >= AIR_ONSET_MERGE_S {
+                    breakpoints.push(t);
+                    last = t;
+                }
+            }
+        }
+        breakpoints
     }
 
     /// Whether a train at rest with its vehicles' centres at `centres_m` (track positions) at

@@ -171,6 +171,27 @@ pub struct DynamicBrake {
     pub extra_col: Option<usize>,
 }
 
+/// A lumped vehicle's forces at its static axle loads ([`Lumped::estimate`]).
+#[derive(Clone, Copy, Debug)]
+struct StaticEstimate {
+    /// The brakes' force at the rail of one axle (N).
+    demand: f64,
+    /// Whether the axles slide at their static loads.
+    slides0: bool,
+    /// Rolling resistance of one axle (N) and d/dv.
+    frr: (f64, f64),
+    /// Drag (N) and d/dv.
+    drag: (f64, f64),
+    /// Grade and curves (N) and d/dx.
+    grade: (f64, f64),
+    /// One axle's rail force at its static load (N).
+    f0: f64,
+    /// Mass accelerated (kg).
+    m0: f64,
+    /// Spin inertia of one axle as a mass, zero when the axles slide (kg).
+    spin0: f64,
+}
+
 impl Lumped {
     /// Vehicle i of a scenario whose centre starts at `x0_m`.
     pub fn of(s: &Scenario, i: usize, v: &VehicleParams, x0_m: f64) -> Self {
@@ -224,6 +245,45 @@ impl Lumped {
         t
     }
 
+    /// The vehicle's forces at its static axle loads, at displacement x and speed v meeting
+    /// `w` and `dynb`: what [`Lumped::loads`] takes the deceleration from.
+    fn estimate(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> StaticEstimate {
+        let demand = dynb.force_n + w.friction_n;
+        let slides0 = Self::slides(w, dynb);
+        let frr = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
+        let drag = (self.drag * v * v.abs(), 2.0 * self.drag * v.abs());
+        let grade = if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) };
+        let f0 = if slides0 { w.cap_n * demand.signum() } else { demand } + frr.0;
+        let (m0, spin0) = if slides0 { (self.mass_kg, 0.0) } else { (self.m_eff_kg, self.spin_mass_kg) };
+        StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 }
+    }
+
+    /// The couplers' net pull that gives this vehicle the acceleration `accel_mps2` at its
+    /// static axle loads (x, v, `w` and `dynb` as in [`Lumped::loads`]): a quasi-static
+    /// train's, where every vehicle moves with the others. No partials (the couplers carry no
+    /// state there).
+    pub fn quasi_static_pull(
+        &self,
+        env: &Environment,
+        x: f64,
+        v: f64,
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        accel_mps2: f64,
+        own: Cols,
+    ) -> Pull {
+        let e = self.estimate(env, x, v, w, dynb);
+        let force_n = e.m0 * accel_mps2 + self.axles as f64 * e.f0 + e.drag.0 + e.grade.0;
+        Pull { force_n, partials: [(own.x, 0.0), (own.v, 0.0), (own.x, 0.0), (own.v, 0.0), (own.x, 0.0), (own.v, 0.0)] }
+    }
+
+    /// The vehicle's retarding force at its static axle loads (N) and the mass it accelerates
+    /// then (kg).
+    pub fn static_force(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> (f64, f64) {
+        let e = self.estimate(env, x, v, w, dynb);
+        (self.axles as f64 * e.f0 + e.drag.0 + e.grade.0, e.m0)
+    }
+
     /// The axles' dynamic loads and which slide, at displacement x and speed v, `w`
     /// and `dynb` being what they meet and `pull` the couplers' net force.
     ///
@@ -233,13 +293,7 @@ impl Lumped {
     /// zero), then each axle's load follows from it ([`Lumped::transfer`]).
     #[allow(clippy::too_many_arguments)]
     pub fn loads(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
-        let demand = dynb.force_n + w.friction_n;
-        let slides0 = Self::slides(w, dynb);
-        let frr = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
-        let drag = (self.drag * v * v.abs(), 2.0 * self.drag * v.abs());
-        let grade = if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) };
-        let f0 = if slides0 { w.cap_n * demand.signum() } else { demand } + frr.0;
-        let (m0, spin0) = if slides0 { (self.mass_kg, 0.0) } else { (self.m_eff_kg, self.spin_mass_kg) };
+        let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, x, v, w, dynb);
         let k = self.axles as f64;
         let a0 = (pull.force_n - k * f0 - drag.0 - grade.0) / m0;
         let drivers = [a0 + grade.0 / self.mass_kg, drag.0, pull.force_n, -f0 - spin0 * a0];
@@ -266,8 +320,8 @@ impl Lumped {
         }
     }
 
-    /// The seed's air-brake torque at speed v (N·m) and d/dv.
-    fn air(s: &Scenario, env: &Environment, v: f64, th: f64) -> (f64, f64) {
+    /// The seed's air-brake torque at speed v (N·m) and d/dv, `th` being tanh(v/ε).
+    pub fn air(s: &Scenario, env: &Environment, v: f64, th: f64) -> (f64, f64) {
         match &s.braking.air_brake {
             Some(ab) => {
                 let (a, d) = ab.schedule(v);
@@ -328,28 +382,20 @@ impl Lumped {
         o.normalized_creep[i].iter().filter(|&&f| f < 1.0).count()
     }
 
-    /// Applies the vehicle's own forces to its v row, `w` being its wheel at y's speed and `ld`
-    /// its axles' [`Lumped::loads`] under the couplers' `pull`: every axle's creep force
-    /// (carrying the brakes up to its μN), rolling resistance, drag and grade; adds their power
-    /// to `power` and, when asked, fills the vehicle's axles in the observation. Couplers are
-    /// the caller's, at [`Loads::mass_kg`].
+    /// The vehicle's own forces, `w` being its wheel there and `ld` its axles'
+    /// [`Lumped::loads`] under the couplers' `pull`: every axle's creep force (carrying the
+    /// brakes up to its μN), rolling resistance and drag, and apart from them the grade and
+    /// curves, each with its partials in y (`at` its columns). Couplers are the caller's.
     #[allow(clippy::too_many_arguments)]
-    pub fn apply(
+    pub fn force(
         &self,
         env: &Environment,
-        t: f64,
         at: Cols,
-        y: &[f64],
         w: &Wheel,
         dynb: &DynamicBrake,
         pull: &Pull,
         ld: &Loads,
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-        obs: Option<&mut Observation>,
-    ) {
-        let v = y[at.v];
-        let m = ld.mass_kg;
+    ) -> VehicleForce {
         let demand = ld.demand_n;
         let sg = demand.signum();
         let k = self.axles as f64;
@@ -404,10 +450,10 @@ impl Lumped {
             }
         }
         let p = &pull.partials;
-        sink.apply(
-            &[(at.row, -1.0 / m)],
-            f_total,
-            &[
+        let (grade_n, d_grade) = if env.level { (0.0, 0.0) } else { ld.grade };
+        VehicleForce {
+            rail_n: f_total,
+            rail_partials: [
                 (at.v, d[0]),
                 (at.x, d[1]),
                 (dynb.extra_col.unwrap_or(at.x), d[2]),
@@ -418,51 +464,131 @@ impl Lumped {
                 (p[4].0, d[7]),
                 (p[5].0, d[8]),
             ],
-        );
-        // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
-        // sliding one's is the creep's.
-        power.creep_j += f_slide * v;
-        power.brakes_j += rolling * demand * v;
-        power.resistance_j += (k * frr + fd) * v;
-        if !env.level {
-            let (f, df) = ld.grade;
-            sink.apply(&[(at.row, -1.0 / m)], f, &[(at.x, df)]);
-            power.resistance_j += f * v;
-        }
-        if let Some(o) = obs {
-            let i = self.index;
-            let (dyn_nm, air_nm) = (dynb.force_n * self.r0_m, w.air_nm + w.shoe_n * self.r0_m);
-            let nc = &mut o.normalized_creep[i][..n_ax];
-            let cr = &mut o.creepage[i][..n_ax];
-            let load = &mut o.axle_load_n[i][..n_ax];
-            let speed = &mut o.axle_speed_mps[i][..n_ax];
-            let mu = &mut o.mu[i][..n_ax];
-            let dt = &mut o.dynamic_torque_nm[i][..n_ax];
-            let at = &mut o.air_torque_nm[i][..n_ax];
-            let mut shoe = 0.0;
-            for q in 0..n_ax {
-                let cap = w.mu.mu * ld.axle_n[q];
-                let fnorm = if ld.slides[q] { 1.0 } else { demand.abs() / cap };
-                nc[q] = fnorm;
-                cr[q] = if fnorm >= 1.0 {
-                    1.0
-                } else {
-                    let wheel = 0.5 * ld.axle_n[q];
-                    creepage_for(fnorm, wheel, env.ellipse.creep_stiffness_n(wheel), w.mu.mu)
-                };
-                load[q] = ld.axle_n[q];
-                speed[q] = v;
-                mu[q] = w.mu.mu;
-                dt[q] = dyn_nm;
-                at[q] = air_nm;
-                shoe += w.shoe_n.min(cap);
-            }
-            o.shoe_force_n += shoe;
-            if let Some(c) = o.cylinder_kpa.get_mut(i) {
-                *c = env.cylinder_kpa(i, t);
-            }
+            grade_n,
+            d_grade,
+            brakes_n: rolling * demand,
+            creep_n: f_slide,
+            resistance_n: k * frr + fd,
         }
     }
+
+    /// Applies the vehicle's own forces ([`Lumped::force`]) to its v row at
+    /// [`Loads::mass_kg`], adds their power to `power` and, when asked, fills the vehicle's
+    /// axles in the observation. Couplers are the caller's.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply(
+        &self,
+        env: &Environment,
+        t: f64,
+        at: Cols,
+        y: &[f64],
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        pull: &Pull,
+        ld: &Loads,
+        sink: &mut Sink,
+        power: &mut WorkTerms,
+        obs: Option<&mut Observation>,
+    ) {
+        let v = y[at.v];
+        let m = ld.mass_kg;
+        let f = self.force(env, at, w, dynb, pull, ld);
+        sink.apply(&[(at.row, -1.0 / m)], f.rail_n, &f.rail_partials);
+        // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
+        // sliding one's is the creep's.
+        power.creep_j += f.creep_n * v;
+        power.brakes_j += f.brakes_n * v;
+        power.resistance_j += f.resistance_n * v;
+        if !env.level {
+            sink.apply(&[(at.row, -1.0 / m)], f.grade_n, &[(at.x, f.d_grade)]);
+            power.resistance_j += f.grade_n * v;
+        }
+        if let Some(o) = obs {
+            self.observe_axles(env, t, v, w, dynb, ld, Creepage::Kalker, o);
+        }
+    }
+
+    /// Fills the vehicle's axles, its share of the shoe force and its cylinder pressure in the
+    /// observation, at speed v meeting `w` with its axles under `ld`, the rolling axles'
+    /// creepage as `creepage` says.
+    #[allow(clippy::too_many_arguments)]
+    pub fn observe_axles(
+        &self,
+        env: &Environment,
+        t: f64,
+        v: f64,
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        ld: &Loads,
+        creepage: Creepage,
+        o: &mut Observation,
+    ) {
+        let n_ax = self.axles.min(MAX_AXLES);
+        let demand = ld.demand_n;
+        let i = self.index;
+        let (dyn_nm, air_nm) = (dynb.force_n * self.r0_m, w.air_nm + w.shoe_n * self.r0_m);
+        let nc = &mut o.normalized_creep[i][..n_ax];
+        let cr = &mut o.creepage[i][..n_ax];
+        let load = &mut o.axle_load_n[i][..n_ax];
+        let speed = &mut o.axle_speed_mps[i][..n_ax];
+        let mu = &mut o.mu[i][..n_ax];
+        let dt = &mut o.dynamic_torque_nm[i][..n_ax];
+        let at = &mut o.air_torque_nm[i][..n_ax];
+        let mut shoe = 0.0;
+        for q in 0..n_ax {
+            let cap = w.mu.mu * ld.axle_n[q];
+            let fnorm = if ld.slides[q] { 1.0 } else { demand.abs() / cap };
+            nc[q] = fnorm;
+            cr[q] = if fnorm >= 1.0 {
+                1.0
+            } else if creepage == Creepage::SlidingOnly {
+                0.0
+            } else {
+                let wheel = 0.5 * ld.axle_n[q];
+                creepage_for(fnorm, wheel, env.ellipse.creep_stiffness_n(wheel), w.mu.mu)
+            };
+            load[q] = ld.axle_n[q];
+            speed[q] = v;
+            mu[q] = w.mu.mu;
+            dt[q] = dyn_nm;
+            at[q] = air_nm;
+            shoe += w.shoe_n.min(cap);
+        }
+        o.shoe_force_n += shoe;
+        if let Some(c) = o.cylinder_kpa.get_mut(i) {
+            *c = env.cylinder_kpa(i, t);
+        }
+    }
+}
+
+/// What an observation reports as a rolling axle's creepage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Creepage {
+    /// The creepage Kalker's law gives its normalized creep force at its load.
+    Kalker,
+    /// None: 1 where it slides, 0 where it rolls. For the rigid model's wagons, which roll
+    /// wherever it sums them (one that slides is evaluated on its own): their creepage is a
+    /// statistic only, and inverting Kalker's law per axle per step was half of a 100-car run.
+    SlidingOnly,
+}
+
+/// A lumped vehicle's own forces at one (t, y) ([`Lumped::force`]), positive retarding.
+#[derive(Clone, Copy, Debug)]
+pub struct VehicleForce {
+    /// Every axle's creep force, rolling resistance and drag (N).
+    pub rail_n: f64,
+    /// (column of y, ∂rail_n/∂y): v, x, the dynamic brake's extra column, the pull's six.
+    pub rail_partials: [(usize, f64); 9],
+    /// Grade and curves (N); zero on level track.
+    pub grade_n: f64,
+    /// d(grade_n)/dx (N/m).
+    pub d_grade: f64,
+    /// Of `rail_n`, the brakes of the rolling axles (N).
+    pub brakes_n: f64,
+    /// Of `rail_n`, the sliding axles' creep force (N).
+    pub creep_n: f64,
+    /// Of `rail_n`, rolling resistance and drag (N).
+    pub resistance_n: f64,
 }
 
 /// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see

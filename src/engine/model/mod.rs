@@ -7,7 +7,9 @@ pub mod forces;
 pub mod full;
 pub mod lumped;
 pub mod reduced;
+pub mod rigid;
 mod step_end;
+pub mod tracking;
 
 pub(crate) use step_end::StepEndObservation;
 

@@ -5,6 +5,7 @@ mod record;
 
 use super::model::full::FullModel;
 use super::model::reduced::ReducedModel;
+use super::model::rigid::RigidModel;
 use super::model::{Observation, TrainModel};
 use super::prediction::{NotStoppedReason, Prediction};
 use super::scenario::{Fidelity, Scenario, SolverKind};
@@ -83,14 +84,36 @@ pub fn predict(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError>
     if let Some(u) = &s.uncertainty {
         let nominal = Scenario { uncertainty: None, ..s.clone() };
         let mut p = predict(&nominal, budget)?;
-        let samples = crate::engine::ptc::uncertainty::sample_distances(&nominal, u, budget)?;
+        let samples = crate::engine::ptc::uncertainty::sample_distances(&nominal, u, p.stopping_distance_m, budget)?;
         p.distribution = Some(crate::engine::ptc::distribution::summarize(p.stopping_distance_m, &samples, u));
         return Ok(p);
     }
     match s.fidelity() {
         Fidelity::Reduced => run(&ReducedModel::new(s), s, budget),
+        Fidelity::Rigid => run_rigid(s, budget),
         Fidelity::Full | Fidelity::Hybrid | Fidelity::Auto => run(&FullModel::new(s), s, budget),
     }
+}
+
+/// Repeats of a rigid run with more wagons evaluated one by one, after which every vehicle is.
+const RIGID_REPEATS: usize = 2;
+
+/// A run at rigid fidelity: repeated with the wagons its group found at their adhesion limit
+/// evaluated one by one (where they slide), until none is found; after [`RIGID_REPEATS`], with
+/// every vehicle one by one.
+fn run_rigid(s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
+    let mut single: Vec<usize> = Vec::new();
+    for _ in 0..RIGID_REPEATS {
+        let model = RigidModel::new(s, &single);
+        let p = run(&model, s, budget)?;
+        let slid = model.group_slid();
+        if slid.is_empty() {
+            return Ok(p);
+        }
+        single.extend(slid);
+    }
+    let every: Vec<usize> = (0..s.vehicles.len()).collect();
+    run(&RigidModel::new(s, &every), s, budget)
 }
 
 /// Simulates a scenario on a model built from it (for procedures that wrap a model, such as

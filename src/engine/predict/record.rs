@@ -293,10 +293,10 @@ impl Recorder {
             model_version: crate::engine::MODEL_VERSION.to_string(),
             solver: SolverReport {
                 fidelity: match s.fidelity() {
-                    Fidelity::Full | Fidelity::Auto => "full",
-                    Fidelity::Hybrid => "hybrid",
-                    Fidelity::Reduced => "reduced",
+                    Fidelity::Auto => Fidelity::Full,
+                    f => f,
                 }
+                .name()
                 .to_string(),
                 method: method.to_string(),
                 rtol: s.model.rtol,

@@ -180,7 +180,7 @@ pub fn braking(
         });
     };
     let u = Uncertainty { confidence: vec![confidence], ..u.clone() };
-    let sampled = sample_distances(&to_target, &u, budget)?;
+    let sampled = sample_distances(&to_target, &u, nominal.stopping_distance_m, budget)?;
     let q = quantile(&sorted(&sampled.distances_m), confidence);
     let simulations = 1 + sampled.report.simulated;
     let verdict = match q.stopping_distance_m.and_then(|d| sampled.verdict_at(d)) {
@@ -259,6 +259,40 @@ fn solve_start(
     let start_m = b.distance_m.map(|d| x - (x + k * d - target_m).max(0.0));
     let braking = Braking { distance_m: b.distance_m.map(|d| k * d), simulations: simulations + b.simulations, ..b };
     Ok(Start { start_m, braking, iterations: MAX_START_ITERATIONS + 1, converged: false })
+}
+
+/// `s` at its distance fidelity ([`Scenario::distance_fidelity`]): the model of the runs
+/// that only search for a start or give a curve's distance.
+fn at_distance_fidelity(s: &Scenario) -> Scenario {
+    let mut r = s.clone();
+    r.model.fidelity = s.distance_fidelity();
+    r
+}
+
+/// [`solve_start`] on the train's distance-fidelity model first, then from its start at the
+/// train's own fidelity: the two agree within 0.1 % (tests/rigid.rs), so the second search
+/// starts within a metre or so of its root and takes a run or two of the costly model instead
+/// of its whole secant. Where the two are the same model, one search.
+fn solve_start_coarse_then_fine(
+    s: &Scenario,
+    q: &Question,
+    speed_of: &(dyn Fn(f64) -> f64 + Sync),
+    k: f64,
+    target_m: f64,
+    x0: f64,
+    budget: &Budget,
+) -> Result<Start, EngineError> {
+    let coarse_model = at_distance_fidelity(s);
+    if coarse_model.fidelity() == s.fidelity() {
+        return solve_start(s, q, speed_of, k, target_m, x0, budget);
+    }
+    let coarse = solve_start(&coarse_model, q, speed_of, k, target_m, x0, budget)?;
+    // Where the coarse model finds no start, the train's own model decides, from the same guess.
+    let from = coarse.start_m.unwrap_or(x0);
+    let mut fine = solve_start(s, q, speed_of, k, target_m, from, budget)?;
+    fine.iterations += coarse.iterations;
+    fine.braking.simulations += coarse.braking.simulations;
+    Ok(fine)
 }
 
 /// One point of the braking curve.
@@ -422,7 +456,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
     let react_speed = |x: f64| reaction_to(x).1.end_speed_mps;
     // From here: the first step lands on target − braking distance from here (the definition
     // ptc.md retired, right on uniform track), and the secant corrects it for the profile.
-    let mut start = solve_start(s, q, &react_speed, 1.0, q.target_distance_m, 0.0, budget)?;
+    let mut start = solve_start_coarse_then_fine(s, q, &react_speed, 1.0, q.target_distance_m, 0.0, budget)?;
     let mut simulations = start.braking.simulations;
     let mut k = 1.0;
     let mut ci95: Option<[Option<f64>; 2]> = None;
@@ -455,7 +489,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
             // and a quantile on the far side of the target costs one more sampled round.
             k = dq / dn;
             let aim = q.target_distance_m - 0.5 * CONFIDENCE_TOLERANCE_M;
-            start = solve_start(s, q, &react_speed, k, aim, x - r, budget)?;
+            start = solve_start_coarse_then_fine(s, q, &react_speed, k, aim, x - r, budget)?;
             simulations += start.braking.simulations;
         }
         if !converged {
@@ -506,6 +540,26 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
              the nominal at the braking start"
         ));
     }
+    // The curve's points run at the distance fidelity, carried to the train's own model by the
+    // ratio of the two nominal distances from the braking start.
+    let curve_model = at_distance_fidelity(s);
+    let mut k_curve = k;
+    if curve_model.fidelity() != s.fidelity() {
+        if let (Some(x), Some(own_m)) = (braking_start_m, start.braking.nominal_m) {
+            let b = braking(&shifted(&curve_model, x, react_speed(x)), q.target_speed_mps, None, q.confidence, budget)?;
+            simulations += b.simulations;
+            if let Some(d) = b.distance_m.filter(|&d| d > 0.0) {
+                k_curve = k * own_m / d;
+            }
+        }
+        notes.push(format!(
+            "the curve's braking distances are {} runs times {:.5}, the ratio of the train's own nominal distance \
+             from the braking start to that run's{}",
+            curve_model.fidelity().name(),
+            k_curve / k,
+            if k != 1.0 { ", and times the confidence ratio above" } else { "" }
+        ));
+    }
     let speeds = curve_speeds_mps(q.target_speed_mps, v, q.curve_step_mps);
     let curve: Vec<(CurvePoint, usize)> = speeds
         .par_iter()
@@ -530,7 +584,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
                 }
                 _ => 0.0,
             };
-            let st = solve_start(s, q, &|_| speed, k, q.target_distance_m, guess, budget)?;
+            let st = solve_start(&curve_model, q, &|_| speed, k_curve, q.target_distance_m, guess, budget)?;
             let p = CurvePoint {
                 speed_kmh: mps_to_kmh(speed),
                 braking_distance_m: st.start_m.and(st.braking.distance_m),

@@ -125,6 +125,13 @@ pub struct SamplingReport {
     /// unit of distance to the nearest simulated draw that any check found, times that draw's
     /// distance; null with `plain`.
     pub margin_relative: Option<f64>,
+    /// The vehicle model the draws ran at (`Scenario::distance_fidelity`): `rigid` for a long
+    /// train, whose draws need only their distances; otherwise the nominal run's.
+    pub fidelity: String,
+    /// The factor on every draw's distance (-): the nominal run's distance at its fidelity over
+    /// the same run at the draws' (1 where they are the same), so that the draws carry the
+    /// nominal model's distance and the sampling only its spread.
+    pub calibration: f64,
 }
 
 /// Each draw's stopping distance (m; `None`: did not stop) in draw order, and the report.
@@ -145,7 +152,14 @@ impl Sampled {
         let n = distances_m.len();
         Self {
             distances_m,
-            report: SamplingReport { scheme, simulated: n, surrogate_max_error_relative: None, margin_relative: None },
+            report: SamplingReport {
+                scheme,
+                simulated: n,
+                surrogate_max_error_relative: None,
+                margin_relative: None,
+                fidelity: String::new(),
+                calibration: 1.0,
+            },
             verdicts: Vec::new(),
         }
     }
@@ -179,13 +193,31 @@ fn run_all(s: &Scenario, draws: &[Factors], idx: &[usize], budget: &Budget) -> R
 }
 
 /// The draws of `u` turned into stopping distances by `u`'s scheme, with the quantiles at
-/// `ps` decided by simulated draws, and each simulated draw's verdict.
-pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Result<Sampled, EngineError> {
+/// `ps` decided by simulated draws, and each simulated draw's verdict. `nominal_m` is the
+/// nominal run's distance at the fidelity of `s`: where the draws run at another
+/// ([`Scenario::distance_fidelity`]), one more run of the nominal there gives the factor that
+/// carries their distances to the nominal's model (`SamplingReport::calibration`).
+pub fn sample(
+    s: &Scenario,
+    u: &Uncertainty,
+    ps: &[f64],
+    nominal_m: Option<f64>,
+    budget: &Budget,
+) -> Result<Sampled, EngineError> {
+    let fidelity = s.distance_fidelity();
+    let mut at = s.clone();
+    at.model.fidelity = fidelity;
+    let calibration = match nominal_m {
+        Some(d) if fidelity != s.fidelity() => {
+            predict(&at, budget)?.stopping_distance_m.filter(|&r| r > 0.0).map_or(1.0, |r| d / r)
+        }
+        _ => 1.0,
+    };
     let draws: Vec<Factors> = (0..u.samples).map(|i| u.factors(i)).collect();
     let verdicts = std::sync::Mutex::new(vec![None; draws.len()]);
     let simulate = |idx: &[usize]| -> Result<Vec<Option<f64>>, EngineError> {
-        let runs = run_all(s, &draws, idx, budget)?;
-        let distances = runs.iter().map(|r| r.0).collect();
+        let runs = run_all(&at, &draws, idx, budget)?;
+        let distances = runs.iter().map(|r| r.0.map(|d| d * calibration)).collect();
         // Only this sampler's own calls hold the lock, one at a time, after their runs.
         let mut v = verdicts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         for (&i, r) in idx.iter().zip(runs) {
@@ -194,7 +226,12 @@ pub fn sample(s: &Scenario, u: &Uncertainty, ps: &[f64], budget: &Budget) -> Res
         Ok(distances)
     };
     let sampled = screen(u, &draws, ps, &ScreeningParams::default(), &simulate)?;
-    Ok(Sampled { verdicts: verdicts.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner), ..sampled })
+    let report = SamplingReport { fidelity: fidelity.name().to_string(), calibration, ..sampled.report };
+    Ok(Sampled {
+        verdicts: verdicts.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner),
+        report,
+        ..sampled
+    })
 }
 
 /// [`sample`] with the simulation of a draw given: `simulate` answers for `draws` by index.
@@ -225,6 +262,8 @@ pub fn screen(
                 simulated: 1,
                 surrogate_max_error_relative: Some(0.0),
                 margin_relative: Some(0.0),
+                fidelity: String::new(),
+                calibration: 1.0,
             },
         });
     }
@@ -325,6 +364,8 @@ pub fn screen(
             simulated: known.iter().filter(|k| k.is_some()).count(),
             surrogate_max_error_relative: Some(max_err),
             margin_relative: Some(widest),
+            fidelity: String::new(),
+            calibration: 1.0,
         },
     })
 }

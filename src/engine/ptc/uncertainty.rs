@@ -147,9 +147,15 @@ fn perturb_pneumatic(s: &mut Scenario, f: &Factors) {
 /// Each sample's stopping distance (m; `None` when it did not stop), in sample order, by `u`'s
 /// scheme with `u`'s confidence levels decided by simulated samples, run on the current rayon
 /// pool (the service's worker pool when called from one of its jobs), all under one `budget`.
-/// Any sample's error fails the whole: a distribution is never partial.
-pub fn sample_distances(s: &Scenario, u: &Uncertainty, budget: &Budget) -> Result<Sampled, EngineError> {
-    sample(s, u, &u.confidence, budget)
+/// Any sample's error fails the whole: a distribution is never partial. `nominal_m`: see
+/// [`sample`].
+pub fn sample_distances(
+    s: &Scenario,
+    u: &Uncertainty,
+    nominal_m: Option<f64>,
+    budget: &Budget,
+) -> Result<Sampled, EngineError> {
+    sample(s, u, &u.confidence, nominal_m, budget)
 }
 
 #[cfg(test)]
