@@ -9,10 +9,10 @@ use super::model::{Observation, TrainModel};
 use super::prediction::{NotStoppedReason, Prediction};
 use super::scenario::{Fidelity, Scenario, SolverKind};
 use super::solver::rosenbrock::Scheme;
-use super::solver::{explicit, rosenbrock, Flow, Settings, SolveError, Stats, StepView};
+use super::solver::{explicit, rosenbrock, Deadline, Flow, Settings, SolveError, Stats, StepView};
 use observer::Observer;
 use record::Recorder;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -28,26 +28,42 @@ pub const LOCKUP_DWELL_S: f64 = 0.25;
 pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
 
 /// Wall-time allowance for the simulations of one request, and a count of the simulations it
-/// started (for a 504 that names the work done, and for metrics). Clones share the count.
+/// started (for a 504 that names the work done, and for metrics). Clones share the count and
+/// the cancellation flag: a caller that no longer wants the answer (its client went away)
+/// calls [`Budget::cancel`], and every run under the budget stops at its next deadline check.
 #[derive(Clone, Debug, Default)]
 pub struct Budget {
     /// Give up with [`EngineError::Budget`] after this instant.
     pub deadline: Option<Instant>,
     runs: Arc<AtomicUsize>,
+    cancelled: Arc<AtomicBool>,
 }
 
 impl Budget {
     /// No limit.
     pub fn unlimited() -> Self {
-        Self { deadline: None, runs: Arc::default() }
+        Self::default()
     }
     /// A limit from now.
     pub fn from_now(d: Duration) -> Self {
-        Self { deadline: Some(Instant::now() + d), runs: Arc::default() }
+        Self { deadline: Some(Instant::now() + d), ..Self::default() }
     }
     /// Simulations started under this budget.
     pub fn runs_started(&self) -> usize {
         self.runs.load(Ordering::Relaxed)
+    }
+    /// Gives up every run under this budget (and its clones) at its next deadline check, as
+    /// if the deadline had passed.
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+    /// Whether [`Budget::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+    /// What the solver's deadline checks test.
+    fn solver_deadline(&self) -> Deadline {
+        Deadline { at: self.deadline, cancelled: self.cancelled.clone() }
     }
 }
 
@@ -173,7 +189,7 @@ fn integrate(
         t_end: s.model.max_time_s,
         h_max,
         max_steps,
-        deadline: budget.deadline,
+        deadline: Some(budget.solver_deadline()),
     };
     Ok(match s.model.solver {
         SolverKind::Implicit => (

@@ -3,7 +3,6 @@
 //! cross-check it and as the benchmark baseline.
 
 use super::{error_norm, sorted_breakpoints, Flow, Resample, Settings, SolveError, Stats, StepView, System};
-use std::time::Instant;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [
@@ -107,11 +106,11 @@ pub fn integrate(
         if stats.steps + stats.rejected_steps >= settings.max_steps {
             return Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t });
         }
-        if stats.steps % 64 == 0 {
-            if let Some(d) = settings.deadline {
-                if Instant::now() >= d {
-                    return Err(SolveError::Budget { steps: stats.steps, t_s: t });
-                }
+        // The clock every 64 steps (a step of a short train costs little more than reading
+        // it), the cancellation every step (a step of a long train costs milliseconds).
+        if let Some(d) = &settings.deadline {
+            if d.is_cancelled() || (stats.steps % 64 == 0 && d.passed()) {
+                return Err(SolveError::Budget { steps: stats.steps, t_s: t });
             }
         }
         while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {

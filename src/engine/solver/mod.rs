@@ -253,8 +253,30 @@ pub struct Settings {
     pub h_max: f64,
     /// Largest number of accepted plus rejected steps.
     pub max_steps: usize,
-    /// Wall-clock deadline.
-    pub deadline: Option<Instant>,
+    /// Wall-clock deadline and cancellation.
+    pub deadline: Option<Deadline>,
+}
+
+/// When an integration gives up with [`SolveError::Budget`]: past a wall-clock instant, or once
+/// its caller has cancelled it (the answer is no longer wanted).
+#[derive(Clone, Debug, Default)]
+pub struct Deadline {
+    /// Give up after this instant.
+    pub at: Option<Instant>,
+    /// Give up once this is set.
+    pub cancelled: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Deadline {
+    /// Whether the integration must stop now.
+    pub fn passed(&self) -> bool {
+        self.is_cancelled() || self.at.is_some_and(|d| Instant::now() >= d)
+    }
+
+    /// Whether the caller has cancelled it.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 /// Weighted max-norm of an error estimate.

@@ -14,7 +14,6 @@ use super::sparse_lu::SparseLu;
 use super::{
     error_norm, hermite, sorted_breakpoints, Flow, Jacobian, Resample, Settings, SolveError, Stats, StepView, System,
 };
-use std::time::Instant;
 
 const D: f64 = 0.292_893_218_813_452_4; // 1/(2 + √2)
 const E32: f64 = 7.414_213_562_373_095; // 6 + √2
@@ -556,10 +555,8 @@ pub fn integrate_with(
         if stats.steps + stats.rejected_steps >= settings.max_steps {
             return Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t });
         }
-        if let Some(d) = settings.deadline {
-            if Instant::now() >= d {
-                return Err(SolveError::Budget { steps: stats.steps, t_s: t });
-            }
+        if settings.deadline.as_ref().is_some_and(|d| d.passed()) {
+            return Err(SolveError::Budget { steps: stats.steps, t_s: t });
         }
         while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
             next_break += 1;
