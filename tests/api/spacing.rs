@@ -1,6 +1,6 @@
 //! POST /spacing.
 
-use crate::helpers::{notch_request, spawn_app};
+use crate::helpers::{notch_request, slow_request, spawn_app, spawn_app_with};
 use serde_json::json;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -60,4 +60,15 @@ async fn spacing_problems_name_the_field() {
     assert_eq!(a.problem(422)["field"], "leader.initial_speed_kmh");
     let a = app.post("/spacing", &json!({"follower": notch_request(), "gap": 1, "safety_margin_m": 1})).await;
     a.problem(400);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_follower_that_fails_spends_no_second_budget_on_the_leader() {
+    let app = spawn_app_with(|s| s.pool.simulation_budget_ms = 1).await;
+    let mut train = slow_request(100);
+    train["uncertainty"] = serde_json::json!({"samples": 20, "adhesion_relative_sd": 0.1});
+    let body = serde_json::json!({"follower": train, "leader": train, "gap_m": 3000, "safety_margin_m": 100});
+    let a = app.post("/spacing", &body).await;
+    assert_eq!(a.problem(504)["type"], "/problems/simulation-budget");
+    assert_eq!(app.simulations(), 1, "the follower's job ran out of its budget; the leader's never started");
 }

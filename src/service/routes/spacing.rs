@@ -187,9 +187,9 @@ pub async fn post_spacing(
             reseeded = true;
         }
     }
-    // An uncertain train is admitted as the work of its samples, up to the whole pool: the two
-    // trains of one question then run one after the other, or the second would be refused
-    // while the first holds the pool. Single runs go side by side.
+    // Sampled trains run in the pool's sampled lane, one job at a time: the two trains of one
+    // question run one after the other (side by side, the second would only wait for the
+    // first's turn). Single runs go side by side.
     let sampled = follower_req.uncertainty.is_some() || leader_req.as_ref().is_some_and(|l| l.uncertainty.is_some());
     let follower = async { state.predict(follower_req, Placement::Admit).await.map_err(|e| prefixed("follower", e)) };
     let leader = async {
@@ -198,13 +198,14 @@ pub async fn post_spacing(
             None => Ok(None),
         }
     };
-    let (follower, leader) = if sampled {
-        let f = follower.await;
-        (f, leader.await)
+    // A follower that failed ends the question: the leader is not run (sampled), or its run
+    // is dropped and so cancelled (side by side).
+    let (mut follower, mut leader) = if sampled {
+        let f = follower.await?;
+        (f, leader.await?)
     } else {
-        tokio::join!(follower, leader)
+        tokio::try_join!(follower, leader)?
     };
-    let (mut follower, mut leader) = (follower?, leader?);
     let samples = |p: &PredictionResponse| p.prediction.distribution.as_ref().map(|d| d.samples_m.clone());
     let (f_samples, l_samples) = (samples(&follower), leader.as_ref().and_then(samples));
     let at = |s: &Option<Vec<Option<f64>>>, nominal: Option<f64>, p: f64| match s {
