@@ -79,7 +79,7 @@ pub enum ServiceError {
     /// 405: the resource exists but not with this method.
     #[error("method not allowed on this resource")]
     MethodNotAllowed,
-    /// 503: every simulation slot and queue place is taken.
+    /// 503: every place of the request's lane of the pool is taken.
     #[error("every simulation slot and queue place is taken (capacity {capacity}); retry in {retry_after_s} s")]
     Overloaded {
         /// Slots plus queue places.
@@ -87,7 +87,7 @@ pub enum ServiceError {
         /// Seconds for `Retry-After`.
         retry_after_s: u64,
     },
-    /// 503 from `/readyz`: draining or saturated.
+    /// 503 from `/readyz`: draining for shutdown.
     #[error("{0}")]
     NotReady(String),
     /// 504: the simulation ran out of its wall-time budget.

@@ -57,6 +57,7 @@ pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
         settings.worker_threads(),
         settings.pool.queue,
         settings.simulation_budget(),
+        settings.request_timeout(),
         settings.pool.retry_after_s,
     )?;
     let cache = PredictionCache::new(&settings.cache)?;
@@ -202,7 +203,7 @@ impl Application {
         let app = router(self.state.clone());
         let mut rx2 = self.tx.subscribe();
         let limits = self.state.settings.connection_limits();
-        tracing::info!(addr = %self.addr, http_threads = self.state.settings.http_threads(), threads = self.state.pool.threads(), capacity = self.state.pool.capacity(), max_connections = limits.max_connections, "listening");
+        tracing::info!(addr = %self.addr, http_threads = self.state.settings.http_threads(), threads = self.state.pool.threads(), capacity = self.state.pool.capacity(), sampled_capacity = self.state.pool.sampled_capacity(), max_connections = limits.max_connections, "listening");
         let server = listener::serve(self.listener, app, limits, self.tx.subscribe());
         tokio::pin!(server);
         let io = |source| StartupError::Io { context: "serving".into(), source };

@@ -35,12 +35,11 @@ pub struct PredictionResponse {
 pub enum Placement {
     /// Take a place now or answer 503.
     Admit,
-    /// Wait for a share of a batch's already admitted places (the semaphore holds `total`).
+    /// Wait for one of a batch's already admitted single-lane places (a sampled item takes a
+    /// place in the sampled lane instead, as if alone).
     Reserved {
         /// The batch's places.
         places: Arc<Semaphore>,
-        /// How many the batch reserved: an item of more work than that waits for them all.
-        total: usize,
     },
 }
 
@@ -65,8 +64,12 @@ pub type SharedState = Arc<AppState>;
 
 impl AppState {
     /// Whether the service should receive traffic.
+    /// A busy pool is not a reason to take the replica out: a full lane answers 503 at once
+    /// (which a load balancer retries elsewhere) and frees within a budget, while a replica
+    /// taken out of rotation for a moment of load sends its share to the others, which are
+    /// just as busy.
     pub fn ready(&self) -> bool {
-        !self.draining.load(Ordering::SeqCst) && !self.pool.saturated()
+        !self.draining.load(Ordering::SeqCst)
     }
 
     /// Runs one request to a prediction.
@@ -107,11 +110,18 @@ impl AppState {
                         })?;
                         self.pool.simulate(scenario, admission).await
                     }
-                    Placement::Reserved { places, total } => {
-                        // A batch reserves its items' work; an item takes its share of it.
-                        let share = u32::try_from(work.clamp(1, total.max(1))).unwrap_or(u32::MAX);
+                    // A sampled item runs in the sampled lane, which the batch did not reserve:
+                    // it takes a place there now, as if alone.
+                    Placement::Reserved { .. } if work > 1 => {
+                        let admission = self.pool.try_admit_work(work).inspect_err(|_| {
+                            metrics::counter!(names::SHED).increment(1);
+                        })?;
+                        self.pool.simulate(scenario, admission).await
+                    }
+                    Placement::Reserved { places, .. } => {
+                        // A batch reserves one place per distinct single item; an item takes one.
                         let place = places
-                            .acquire_many_owned(share)
+                            .acquire_owned()
                             .await
                             .map_err(|_| ServiceError::Internal("batch places closed".to_string()))?;
                         self.pool.simulate(scenario, place).await
@@ -137,7 +147,7 @@ impl Prepared {
     }
 
     /// Simulations this request runs: one, or with `uncertainty` the nominal run and its
-    /// samples. Admission counts this many places (up to the pool's capacity).
+    /// samples. More than one puts the request in the pool's sampled lane.
     pub fn work(&self) -> usize {
         self.scenario.uncertainty.as_ref().map_or(1, |u| u.samples + 1)
     }

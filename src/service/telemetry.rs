@@ -46,6 +46,16 @@ pub mod names {
     pub const CACHE_ENTRIES: &str = "ptc_brake_cache_entries";
     /// Counter: simulations started.
     pub const SIMULATIONS: &str = "ptc_brake_simulations_total";
+    /// Counter: samples of `uncertainty` requests answered by a simulation (not from the cache).
+    pub const SAMPLES: &str = "ptc_brake_samples_total";
+    /// Counter: of those samples, the ones screening left to the surrogate (not simulated).
+    pub const SAMPLES_SCREENED_OUT: &str = "ptc_brake_samples_screened_out_total";
+    /// Histogram: time from a job's submission to the pool (just after admission) to a worker
+    /// starting it (s), by lane.
+    pub const QUEUE_WAIT_SECONDS: &str = "ptc_brake_pool_queue_wait_seconds";
+    /// Counter: jobs stopped (or never started) because nobody waited for their answer any
+    /// more (the client went away or the request timed out), by lane.
+    pub const CANCELLED: &str = "ptc_brake_pool_cancelled_total";
     /// Histogram: simulation wall time (s) by outcome.
     pub const SIMULATION_SECONDS: &str = "ptc_brake_simulation_duration_seconds";
     /// Gauge: simulations running.
@@ -200,11 +210,23 @@ fn describe() {
         names::SIMULATIONS,
         "Simulations run (each braking run of a job: a sampled prediction or an enforcement counts every run)"
     );
-    describe_histogram!(names::SIMULATION_SECONDS, Unit::Seconds, "Simulation wall time by outcome");
+    describe_counter!(names::SAMPLES, "Samples of uncertainty requests answered by a simulation job");
+    describe_counter!(names::SAMPLES_SCREENED_OUT, "Samples left to the screening surrogate (not simulated)");
+    describe_histogram!(
+        names::QUEUE_WAIT_SECONDS,
+        Unit::Seconds,
+        "Time from a job's admission to a worker starting it, by lane"
+    );
+    describe_counter!(names::CANCELLED, "Jobs cancelled because their client went away or timed out, by lane");
+    describe_histogram!(
+        names::SIMULATION_SECONDS,
+        Unit::Seconds,
+        "Job wall time by outcome (ok, budget, cancelled, error)"
+    );
     describe_gauge!(names::POOL_BUSY, "Simulations running");
     describe_gauge!(names::POOL_QUEUE_DEPTH, "Admitted simulations waiting for a worker");
     describe_gauge!(names::POOL_THREADS, "Simulation worker threads");
-    describe_gauge!(names::POOL_CAPACITY, "Worker threads plus queue places");
+    describe_gauge!(names::POOL_CAPACITY, "Places of the single-simulation lane: worker threads plus queue");
     describe_counter!(names::SHED, "Requests (and batch items) refused with 503 because the pool was full");
 }
 

@@ -88,7 +88,7 @@ async fn an_all_hits_batch_is_served_while_the_pool_is_full() {
     let before = app.simulations();
     // Take the only place, as a running simulation would.
     let held = app.state.pool.try_admit().expect("the place is free");
-    assert!(app.state.pool.saturated());
+    assert_eq!(app.state.pool.admitted(), app.state.pool.capacity());
     app.post("/predict", &at_speed(60)).await.problem(503);
     let a = app.post("/predict/batch", &json!([at_speed(40), at_speed(50), at_speed(40)])).await;
     assert_eq!(a.status, 200, "{}", a.body);

@@ -4,6 +4,7 @@
 mod auth;
 mod batch;
 mod cache;
+mod cancellation;
 mod connections;
 mod determinism;
 mod edges;

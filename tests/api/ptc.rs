@@ -50,23 +50,33 @@ async fn an_uncertain_prediction_has_its_distribution_and_caches_by_its_uncertai
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn an_uncertain_request_counts_as_the_work_it_is() {
+async fn an_uncertain_request_leaves_the_single_lane_to_others() {
+    // A 30 s timeout holds one 20 s budget: the sampled lane has one place.
     let app = spawn_app_with(|s| {
         s.pool.threads = 1;
-        s.pool.queue = 3;
+        s.pool.queue = 0;
+        s.server.request_timeout_s = 30.0;
     })
     .await;
-    // 200 samples: four places, the whole pool; a plain request beside it is refused.
+    assert_eq!(app.state.pool.sampled_capacity(), 1);
     let app = std::sync::Arc::new(app);
+    let mut big_request = uncertain(200, 1);
+    big_request["uncertainty"]["scheme"] = json!("plain");
     let big = {
         let app = app.clone();
-        tokio::spawn(async move { app.post("/predict", &uncertain(200, 1)).await })
+        tokio::spawn(async move { app.post("/predict", &big_request).await })
     };
     app.wait_busy(1).await;
-    assert_eq!(app.state.pool.admitted(), 4, "the uncertain request holds every place");
+    assert_eq!(app.state.pool.admitted(), 1, "200 samples take one place of the sampled lane");
+    // A plain request is served beside it, on the single lane's own worker.
     let mut plain = notch_request();
     plain["initial_speed_kmh"] = json!(50);
-    app.post("/predict", &plain).await.problem(503);
+    let a = app.post("/predict", &plain).await;
+    assert_eq!(a.status, 200, "{}", a.body);
+    assert!(!big.is_finished(), "the plain request did not wait for the samples");
+    // Another sampled request finds the sampled lane full.
+    app.post("/predict", &uncertain(200, 2)).await.problem(503);
+    assert_eq!(app.get("/readyz").await.status, 200, "busy, and ready");
     assert_eq!(big.await.expect("joins").status, 200);
     assert_eq!(app.state.pool.admitted(), 0);
 }

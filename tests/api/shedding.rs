@@ -20,8 +20,10 @@ async fn a_full_pool_answers_503_with_retry_after_at_once() {
     assert!(t0.elapsed().as_secs_f64() < 1.0, "refused at once, not queued");
     assert_eq!(a.headers["retry-after"], "3");
     assert!(p["detail"].as_str().unwrap_or_default().contains("slot"));
-    // Readiness reflects saturation; cached answers and cheap routes still work.
-    app.get("/readyz").await.problem(503);
+    // A full pool is load, not unreadiness: /readyz stays 200 and shows it.
+    let r = app.get("/readyz").await;
+    assert_eq!(r.status, 200, "{}", r.body);
+    assert_eq!((r.body["ready"].as_bool(), r.body["busy_slots"].as_u64()), (Some(true), Some(1)), "{}", r.body);
     assert_eq!(app.get("/healthz").await.status, 200);
     assert_eq!(slow.await.expect("task"), 200);
     assert_eq!(app.state.pool.admitted(), 0);

@@ -96,14 +96,14 @@ pub async fn post_batch(
     let mut shed = None;
     if !misses.is_empty() {
         // Identical misses share one simulation, so one place serves them all; an uncertain
-        // item counts as the simulations it runs.
+        // item takes a place of the sampled lane when it runs, not one of these.
         let mut seen = HashSet::new();
-        let work: usize = misses.iter().filter(|(_, p)| seen.insert(p.key())).map(|(_, p)| p.work()).sum();
-        let reservation = match state.pool.try_admit_up_to(work) {
-            Ok(admission) => {
-                let total = admission.places();
-                let places = Arc::new(Semaphore::new(total));
-                Some((Arc::new(admission), places, total))
+        let singles = misses.iter().filter(|(_, p)| p.work() == 1 && seen.insert(p.key())).count();
+        let reservation = match (singles > 0).then(|| state.pool.try_admit_up_to(singles)).transpose() {
+            Ok(None) => None,
+            Ok(Some(admission)) => {
+                let places = Arc::new(Semaphore::new(admission.places()));
+                Some((Arc::new(admission), places))
             }
             Err(e) => {
                 shed = Some(e);
@@ -116,8 +116,8 @@ pub async fn post_batch(
             let reservation = reservation.clone();
             tasks.spawn(async move {
                 let r = match reservation {
-                    Some((admission, places, total)) => {
-                        let r = state.run(p, Placement::Reserved { places, total }).await;
+                    Some((admission, places)) => {
+                        let r = state.run(p, Placement::Reserved { places }).await;
                         drop(admission);
                         r
                     }

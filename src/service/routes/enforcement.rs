@@ -8,6 +8,7 @@ use crate::engine::ptc::enforcement::{self, Answer, Question};
 use crate::engine::units::{kmh_to_mps, mps_to_kmh};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
+use crate::service::pool::Lane;
 use crate::service::state::SharedState;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -73,9 +74,9 @@ fn prefixed(e: RequestError) -> RequestError {
 
 /// Where braking must start to meet a target at a confidence, the enforcement and warning
 /// points before it, the verdict with the runs it rests on (a slide or a train that did not
-/// stop is never `clear`), and the braking curve. Not cached; counts against admission as the
-/// braking runs it plans: four per curve point and for the braking start, and with uncertainty
-/// three screened quantiles of its samples.
+/// stop is never `clear`), and the braking curve. Not cached; its braking runs (four per curve
+/// point and for the braking start, and with uncertainty three screened quantiles of its
+/// samples) take one place of the pool's sampled lane.
 #[utoipa::path(
     post,
     path = "/enforcement",
@@ -135,17 +136,18 @@ pub async fn post_enforcement(
         }
     }
     let samples = scenario.uncertainty.as_ref().map(|u| u.samples);
-    let work = enforcement::planned_runs(&q, scenario.initial_speed_mps, samples);
-    let admission = state.pool.try_admit_work(work)?;
+    // Its braking runs go through parallel iterators: the sampled lane, whatever their number.
+    let lane = Lane::Sampled;
+    let admission = state.pool.try_admit_lane(lane)?;
     let confidence = samples.map(|_| q.confidence);
     let answer =
-        state.pool.run_job(move |budget| enforcement::assess(&scenario, &q, budget), admission).await.map_err(|e| {
-            match (e, samples) {
+        state.pool.run_job(lane, move |budget| enforcement::assess(&scenario, &q, budget), admission).await.map_err(
+            |e| match (e, samples) {
                 (ServiceError::SimulationBudget(d), Some(n)) => {
                     ServiceError::SimulationBudget(format!("{d}; each quantile at the confidence draws {n} samples"))
                 }
                 (e, _) => e,
-            }
-        })?;
+            },
+        )?;
     Ok(axum::Json(EnforcementResponse { speed_kmh, confidence, detail: answer.detail(), answer }))
 }

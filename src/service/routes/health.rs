@@ -1,5 +1,5 @@
-//! `GET /healthz` (liveness) and `GET /readyz` (readiness: not draining, pool not full; the
-//! shared cache's state as a detail).
+//! `GET /healthz` (liveness) and `GET /readyz` (readiness: not draining; the pool's load and
+//! the shared cache's state as details).
 
 use crate::service::cache::{SharedCacheIntegrity, SharedCacheState};
 use crate::service::error::{Problem, ServiceError};
@@ -23,12 +23,15 @@ pub struct Health {
 pub struct Readiness {
     /// Always true in a 200 answer.
     pub ready: bool,
-    /// Simulations running.
+    /// Simulation jobs running (both lanes).
     pub busy_slots: usize,
-    /// Admitted simulations waiting for a worker.
+    /// Admitted jobs waiting for a worker (both lanes).
     pub queue_depth: usize,
-    /// Worker threads plus queue places.
+    /// Places of the single-simulation lane: worker threads plus queue places.
     pub capacity: usize,
+    /// Places of the sampled lane (requests with `uncertainty`, enforcement): the job running
+    /// and those that can still finish in turn within the request timeout.
+    pub sampled_capacity: usize,
     /// The Redis cache shared by replicas (`cache.redis_url`): `off` (not configured), `up`
     /// (answered a PING just now) or `down` (did not, within `cache.redis_timeout_ms`). A
     /// replica whose Redis is down still serves, from its own cache and simulations, so it
@@ -46,28 +49,27 @@ pub async fn healthz() -> axum::Json<Health> {
     axum::Json(Health { status: "ok".into(), model_version: crate::engine::MODEL_VERSION.into() })
 }
 
-/// Readiness: 503 while draining for shutdown or while every pool place is taken.
+/// Readiness: 503 only while draining for shutdown. A busy pool stays ready: its load is in
+/// the answer, and a request that finds its lane full answers 503 at once on its own.
 #[utoipa::path(
     get,
     path = "/readyz",
     tag = "operations",
     responses(
         (status = 200, description = "Ready for traffic", body = Readiness),
-        (status = 503, description = "Draining or pool saturated", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Draining for shutdown", body = Problem, content_type = "application/problem+json"),
     )
 )]
 pub async fn readyz(State(state): State<SharedState>) -> Result<axum::Json<Readiness>, ServiceError> {
     if state.draining.load(Ordering::SeqCst) {
         return Err(ServiceError::NotReady("draining for shutdown".into()));
     }
-    if state.pool.saturated() {
-        return Err(ServiceError::NotReady("every simulation slot and queue place is taken".into()));
-    }
     Ok(axum::Json(Readiness {
         ready: state.ready(),
         busy_slots: state.pool.busy(),
         queue_depth: state.pool.queue_depth(),
         capacity: state.pool.capacity(),
+        sampled_capacity: state.pool.sampled_capacity(),
         shared_cache: state.cache.shared_state(true).await,
         shared_cache_integrity: state.cache.shared_integrity(),
     }))
