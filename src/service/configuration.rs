@@ -98,7 +98,8 @@ pub struct LimitSettings {
 pub struct PoolSettings {
     /// Worker threads; 0 = one per core.
     pub threads: usize,
-    /// Admitted simulations waiting beyond the running ones.
+    /// Admitted single simulations waiting beyond the running ones; at most
+    /// [`Settings::max_queue`].
     pub queue: usize,
     /// Wall-time budget per simulation (ms).
     pub simulation_budget_ms: u64,
@@ -281,6 +282,31 @@ impl Settings {
         if self.pool.simulation_budget_ms == 0 {
             return invalid("pool.simulation_budget_ms", "must be at least 1");
         }
+        let (budget_s, timeout_s) = (self.simulation_budget().as_secs_f64(), self.server.request_timeout_s);
+        if budget_s > timeout_s {
+            return invalid(
+                "pool.simulation_budget_ms",
+                &format!(
+                    "must be at most server.request_timeout_s ({} s): a simulation would run on for {} s after its \
+                     request had answered 504",
+                    timeout_s,
+                    budget_s - timeout_s
+                ),
+            );
+        }
+        let max_queue = self.max_queue();
+        if self.pool.queue > max_queue {
+            return invalid(
+                "pool.queue",
+                &format!(
+                    "must be at most {max_queue} with {} worker threads, a {budget_s} s simulation budget and a \
+                     {timeout_s} s request timeout (each place may hold a whole budget, so the last one queued \
+                     would still be running when its request timed out), got {}",
+                    self.worker_threads(),
+                    self.pool.queue
+                ),
+            );
+        }
         let c = &self.cache;
         if !(c.redis_url.is_empty() || c.redis_url.starts_with("redis://")) {
             return invalid("cache.redis_url", "must be empty or a redis:// URL (TLS is not built in)");
@@ -332,6 +358,16 @@ impl Settings {
             max_table_rows: self.limits.max_table_rows,
             max_uncertainty_samples: self.limits.max_uncertainty_samples,
         }
+    }
+
+    /// The most single simulations that may wait for a worker: each admitted simulation may
+    /// run for its whole budget, so one queued behind `q` others on `t` threads starts within
+    /// ⌈q/t⌉ budgets and ends within one more, which must fit in the request timeout:
+    /// `t × (⌊timeout / budget⌋ − 1)`.
+    pub fn max_queue(&self) -> usize {
+        let budget_s = self.simulation_budget().as_secs_f64();
+        let turns = (self.server.request_timeout_s / budget_s).floor() as usize;
+        self.worker_threads() * turns.saturating_sub(1)
     }
 
     /// Worker threads after resolving 0 to the number of cores.
@@ -397,6 +433,25 @@ mod tests {
         assert_eq!(s.limits.max_vehicles, 400);
         assert!(s.worker_threads() >= 1);
         assert!((s.spacing.caution_share - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn queued_work_must_finish_within_the_request_timeout() {
+        let mut s = Settings::defaults().unwrap();
+        s.pool.threads = 2;
+        // 20 s budgets in a 60 s timeout: a place waits for at most two budgets, so two per thread.
+        assert_eq!(s.max_queue(), 4);
+        s.pool.queue = 4;
+        assert!(s.validate().is_ok());
+        s.pool.queue = 16;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("pool.queue") && e.contains("at most 4") && e.contains("got 16"), "{e}");
+        s.pool.threads = 1;
+        s.pool.queue = Settings::defaults().unwrap().pool.queue;
+        assert!(s.validate().is_ok(), "the default queue fits one thread");
+        s.pool.simulation_budget_ms = 90_000;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("pool.simulation_budget_ms") && e.contains("request_timeout_s"), "{e}");
     }
 
     #[test]

@@ -74,12 +74,12 @@ fn the_binary_serves_with_config_file_and_env_overrides_and_stops_on_sigterm() {
     let dir = std::env::temp_dir().join(format!("ptc-brake-serve-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let file = dir.join("local.toml");
-    std::fs::write(&file, "[pool]\nthreads = 1\nqueue = 3\n").expect("write config");
+    std::fs::write(&file, "[pool]\nthreads = 1\nqueue = 1\n").expect("write config");
     let mut child = Command::new(env!("CARGO_BIN_EXE_ptc-brake"))
         .args(["serve", "--bind", "127.0.0.1:0", "--config"])
         .arg(&file)
         .env("PTC_BRAKE__TELEMETRY__FORMAT", "json")
-        .env("PTC_BRAKE__POOL__QUEUE", "5")
+        .env("PTC_BRAKE__POOL__QUEUE", "2")
         .env_remove("RUST_LOG")
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -97,7 +97,7 @@ fn the_binary_serves_with_config_file_and_env_overrides_and_stops_on_sigterm() {
     };
     let addr = listening["addr"].as_str().expect("addr").to_string();
     assert_eq!(listening["threads"].as_u64(), Some(1), "--config applied");
-    assert_eq!(listening["capacity"].as_u64(), Some(1 + 5), "PTC_BRAKE__POOL__QUEUE overrides the file");
+    assert_eq!(listening["capacity"].as_u64(), Some(1 + 2), "PTC_BRAKE__POOL__QUEUE overrides the file");
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     rt.block_on(async {
         let r = reqwest::get(format!("http://{addr}/healthz")).await.expect("GET");
@@ -114,4 +114,18 @@ fn the_binary_serves_with_config_file_and_env_overrides_and_stops_on_sigterm() {
         assert!(t0.elapsed() < Duration::from_secs(20), "did not stop on SIGTERM");
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+#[test]
+fn the_binary_refuses_a_queue_that_cannot_finish_within_the_request_timeout() {
+    // 2 threads, 20 s budgets, 60 s timeout: at most 4 places may wait.
+    let out = Command::new(env!("CARGO_BIN_EXE_ptc-brake"))
+        .args(["serve", "--bind", "127.0.0.1:0"])
+        .env("PTC_BRAKE__POOL__THREADS", "2")
+        .env("PTC_BRAKE__POOL__QUEUE", "16")
+        .output()
+        .expect("run ptc-brake serve");
+    assert_eq!(out.status.code(), Some(2), "refused at start-up");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("pool.queue: must be at most 4") && err.contains("got 16"), "{err}");
 }
