@@ -534,6 +534,12 @@ mod tests {
         assert!(samples > 100);
         assert!(approx_bytes(&a) < 4096, "{}", approx_bytes(&a));
         assert!(approx_bytes(&b) >= approx_bytes(&a) + samples * 72);
+        // Every number the trace holds is weighed: its scalar series, and a coupler force (and
+        // a cylinder pressure) per vehicle and sample.
+        let t = b.trace.as_ref().expect("a trace");
+        let values: usize = t.scalar_series().iter().map(|v| v.len()).sum::<usize>()
+            + t.coupler_force_kn.iter().chain(&t.cylinder_kpa).map(Vec::len).sum::<usize>();
+        assert!(approx_bytes(&b) >= approx_bytes(&a) + 8 * values as u64, "{} values", values);
         // The key weighs in too: a digest, whatever the size of the question.
         let question = CacheKey::of(&plain);
         let key = question.digest();

@@ -84,6 +84,9 @@ pub struct LimitSettings {
     pub max_locomotives: usize,
     /// Most trace samples.
     pub max_trace_points: usize,
+    /// Most trace samples times vehicles (each sample holds a coupler force and a cylinder
+    /// pressure per vehicle).
+    pub max_trace_cells: usize,
     /// Most rows in a table.
     pub max_table_rows: usize,
     /// Most items in a batch.
@@ -307,6 +310,9 @@ impl Settings {
                 ),
             );
         }
+        if self.limits.max_trace_cells == 0 {
+            return invalid("limits.max_trace_cells", "must be at least 1");
+        }
         let c = &self.cache;
         if !(c.redis_url.is_empty() || c.redis_url.starts_with("redis://")) {
             return invalid("cache.redis_url", "must be empty or a redis:// URL (TLS is not built in)");
@@ -355,6 +361,7 @@ impl Settings {
             max_vehicles: self.limits.max_vehicles,
             max_locomotives: self.limits.max_locomotives,
             max_trace_points: self.limits.max_trace_points,
+            max_trace_cells: self.limits.max_trace_cells,
             max_table_rows: self.limits.max_table_rows,
             max_uncertainty_samples: self.limits.max_uncertainty_samples,
         }

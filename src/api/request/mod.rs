@@ -88,6 +88,8 @@ pub struct Limits {
     pub max_locomotives: usize,
     /// Most trace samples.
     pub max_trace_points: usize,
+    /// Most trace samples times vehicles.
+    pub max_trace_cells: usize,
     /// Most rows in any table.
     pub max_table_rows: usize,
     /// Most samples of one `uncertainty`.
@@ -100,6 +102,7 @@ impl Default for Limits {
             max_vehicles: 400,
             max_locomotives: 24,
             max_trace_points: 100_000,
+            max_trace_cells: 2_000_000,
             max_table_rows: 10_000,
             max_uncertainty_samples: 5_000,
         }
@@ -132,7 +135,7 @@ impl PredictRequest {
         let track = self.track.unwrap_or_default().into_track(limits)?;
         let braking = braking.into_braking(track.steepest_fall_permille() < 0.0)?;
         let model = self.model.unwrap_or_default().into_options(limits)?;
-        let output = self.output.unwrap_or_default().into_output(model.max_time_s, limits)?;
+        let output = self.output.unwrap_or_default().into_output(model.max_time_s, vehicles.len(), limits)?;
         let uncertainty = self.uncertainty.map(|u| u.into_uncertainty(limits)).transpose()?;
         Ok(Scenario { vehicles, initial_speed_mps: v0 / 3.6, adhesion, braking, track, model, output, uncertainty })
     }
