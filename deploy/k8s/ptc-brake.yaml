@@ -51,8 +51,8 @@ spec:
             # The default local cache bound (256 MiB) settles near 1.65 x that in resident memory.
             limits:
               memory: 768Mi
-          # Not ready while draining or while every pool place is taken: the Service then sends
-          # new requests elsewhere. A Redis outage does not make a replica unready.
+          # Not ready while draining: the Service then sends new requests elsewhere. A busy pool
+          # (its requests answer 503 at once) and a Redis outage do not make a replica unready.
           readinessProbe:
             httpGet:
               path: /readyz
