@@ -262,6 +262,7 @@ impl Lumped {
     /// static axle loads (x, v, `w` and `dynb` as in [`Lumped::loads`]): a quasi-static
     /// train's, where every vehicle moves with the others. No partials (the couplers carry no
     /// state there).
+    #[allow(clippy::too_many_arguments)]
     pub fn quasi_static_pull(
         &self,
         env: &Environment,
