@@ -30,7 +30,7 @@ use ptc_brake::engine::{predict, Budget, Scenario};
 
 /// A request of the project's copy of the seed file, so the bench runs exactly a validated case.
 fn seed_case(id: &str) -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/seed-cases.json");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/validation/seed-cases.json");
     let text = std::fs::read_to_string(path).expect("seed cases file");
     let file: serde_json::Value = serde_json::from_str(&text).expect("seed cases JSON");
     let cases = file["cases"].as_array().expect("cases array");

@@ -50,7 +50,7 @@ enum Study {
         /// Output directory for CSV and SVG files.
         #[arg(long, default_value = "study-out")]
         out: PathBuf,
-        /// The cases file (default: the embedded copy of tests/data/seed-cases.json).
+        /// The cases file (default: the embedded copy of validation/seed-cases.json).
         #[arg(long)]
         cases: Option<PathBuf>,
     },
@@ -76,13 +76,60 @@ enum Study {
     },
 }
 
-fn read_input(file: &str) -> Result<String, String> {
+/// Why a command failed, and so its exit status: 2 for what the user gave (a file that cannot
+/// be read, a request that does not parse or validate, a configuration), 1 for the rest.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error("reading {what}: {source}")]
+    Input { what: String, source: std::io::Error },
+    #[error("malformed request: {0}")]
+    Malformed(#[from] ptc_brake::api::DecodeError),
+    #[error("invalid request: {0}")]
+    Invalid(#[from] ptc_brake::api::RequestError),
+    #[error("{0}")]
+    Config(#[from] ptc_brake::service::configuration::ConfigError),
+    #[error("{0}")]
+    Engine(#[from] ptc_brake::engine::EngineError),
+    #[error("{0}")]
+    Study(#[from] ptc_brake::study::StudyError),
+    #[error("writing the answer: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("starting the runtime: {0}")]
+    Runtime(std::io::Error),
+    #[error("{0}")]
+    Service(#[from] ptc_brake::service::startup::StartupError),
+}
+
+impl CliError {
+    fn status(&self) -> ExitCode {
+        match self {
+            CliError::Input { .. } | CliError::Malformed(_) | CliError::Invalid(_) | CliError::Config(_) => {
+                ExitCode::from(2)
+            }
+            _ => ExitCode::FAILURE,
+        }
+    }
+}
+
+/// A command's outcome as its exit status, its error printed once.
+fn exit(result: Result<ExitCode, CliError>) -> ExitCode {
+    result.unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        e.status()
+    })
+}
+
+fn read_input(file: &str) -> Result<String, CliError> {
+    let input = |what: &str| {
+        let what = what.to_string();
+        move |source| CliError::Input { what, source }
+    };
     if file == "-" {
         let mut s = String::new();
-        std::io::stdin().read_to_string(&mut s).map_err(|e| format!("reading stdin: {e}"))?;
+        std::io::stdin().read_to_string(&mut s).map_err(input("stdin"))?;
         Ok(s)
     } else {
-        std::fs::read_to_string(file).map_err(|e| format!("reading {file}: {e}"))
+        std::fs::read_to_string(file).map_err(input(file))
     }
 }
 
@@ -100,121 +147,54 @@ fn write_stdout(text: &str) -> ExitCode {
     }
 }
 
-fn run_predict(file: &str) -> ExitCode {
-    let text = match read_input(file) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let req = match PredictRequest::from_json(&text) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: malformed request: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let scenario = match req.into_scenario() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: invalid request: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match predict(&scenario, &Budget::unlimited()) {
-        Ok(p) => match serde_json::to_string_pretty(&p) {
-            Ok(s) => write_stdout(&format!("{s}\n")),
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+fn run_predict(file: &str) -> Result<ExitCode, CliError> {
+    let req = PredictRequest::from_json(&read_input(file)?)?;
+    let p = predict(&req.into_scenario()?, &Budget::unlimited())?;
+    Ok(write_stdout(&format!("{}\n", serde_json::to_string_pretty(&p)?)))
 }
 
-fn run_serve(config: Option<PathBuf>, bind: Option<String>) -> ExitCode {
-    let mut settings = match Settings::load(config.as_deref()) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+fn run_serve(config: Option<PathBuf>, bind: Option<String>) -> Result<ExitCode, CliError> {
+    let mut settings = Settings::load(config.as_deref())?;
     if let Some(b) = bind {
         settings.server.bind = b;
     }
     telemetry::init_tracing(&settings.telemetry);
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
+    let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(settings.http_threads())
         .thread_name("ptc-http")
         .enable_all()
         .build()
-    {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: starting the runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let result = runtime.block_on(async move {
-        let app = Application::build(settings).await?;
-        let handle = app.shutdown_handle();
-        tokio::spawn(async move {
-            startup::shutdown_signal().await;
-            handle.shutdown();
-        });
-        app.run_until_stopped().await
-    });
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!(error = %e, "service failed");
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+        .map_err(CliError::Runtime)?;
+    runtime
+        .block_on(async move {
+            let app = Application::build(settings).await?;
+            let handle = app.shutdown_handle();
+            tokio::spawn(async move {
+                startup::shutdown_signal().await;
+                handle.shutdown();
+            });
+            app.run_until_stopped().await
+        })
+        .inspect_err(|e| tracing::error!(error = %e, "service failed"))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn study(result: Result<(), ptc_brake::study::StudyError>) -> Result<ExitCode, CliError> {
+    result?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    exit(match cli.command {
         Command::Predict { file } => run_predict(&file),
         Command::Serve { config, bind } => run_serve(config, bind),
-        Command::Openapi => write_stdout(&openapi_pretty_json()),
-        Command::Study { which: Study::Airbrake { out } } => match ptc_brake::study::airbrake::run(&out) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Study { which: Study::Ptc { out } } => match ptc_brake::study::ptc::run(&out) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Study { which: Study::Calibrate { out } } => match ptc_brake::study::calibrate::run(&out) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        Command::Openapi => Ok(write_stdout(&openapi_pretty_json())),
+        Command::Study { which: Study::Airbrake { out } } => study(ptc_brake::study::airbrake::run(&out)),
+        Command::Study { which: Study::Ptc { out } } => study(ptc_brake::study::ptc::run(&out)),
+        Command::Study { which: Study::Calibrate { out } } => study(ptc_brake::study::calibrate::run(&out)),
         Command::Study { which: Study::Seed { out, cases } } => {
-            match ptc_brake::study::seed::run(cases.as_deref(), &out) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
+            study(ptc_brake::study::seed::run(cases.as_deref(), &out))
         }
-    }
+    })
 }

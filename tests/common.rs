@@ -10,8 +10,8 @@ use serde_json::Value;
 
 /// The project's copy of the shared validation cases.
 pub fn seed_cases() -> Value {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/seed-cases.json"))
-        .expect("tests/data/seed-cases.json is committed");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/validation/seed-cases.json"))
+        .expect("validation/seed-cases.json is committed");
     serde_json::from_str(&text).expect("valid JSON")
 }
 

@@ -1,4 +1,4 @@
-//! The dissertation's chapter-4 cases (tests/data/seed-cases.json), each held to its `check`.
+//! The dissertation's chapter-4 cases (validation/seed-cases.json), each held to its `check`.
 
 mod common;
 use common::*;
@@ -141,7 +141,7 @@ fn project_copy_matches_the_shared_file() {
     match std::fs::read_to_string(shared) {
         Ok(text) => {
             let shared: serde_json::Value = serde_json::from_str(&text).unwrap();
-            assert_eq!(shared, seed_cases(), "refresh tests/data/seed-cases.json from ../shared/validation");
+            assert_eq!(shared, seed_cases(), "refresh validation/seed-cases.json from ../shared/validation");
         }
         Err(e) if std::env::var_os("PTC_BRAKE_REQUIRE_SHARED").is_some() => {
             panic!("{shared}: {e}; PTC_BRAKE_REQUIRE_SHARED is set, so ../shared must be beside the repository")

@@ -7,6 +7,7 @@
 //! brake-cylinder pressure along the train, speed against distance, and the run-in coupler
 //! forces.
 
+use super::error::StudyError;
 use super::plot::{write_svg, Panel, Series};
 use super::report::write_file;
 use super::runner::{run_request, Mode};
@@ -102,12 +103,11 @@ fn buff_over_time(p: &Prediction) -> Vec<f64> {
 }
 
 /// Runs every variant with a trace.
-pub fn run_all() -> Result<Vec<Outcome>, String> {
+pub fn run_all() -> Result<Vec<Outcome>, StudyError> {
     variants()
         .into_iter()
         .map(|variant| {
-            let prediction =
-                run_request(&request(&variant), Mode::Traced).map_err(|e| format!("{}: {e}", variant.name))?;
+            let prediction = run_request(&request(&variant), Mode::Traced).map_err(|e| e.within(variant.name))?;
             Ok(Outcome { variant, prediction })
         })
         .collect()
@@ -205,8 +205,8 @@ fn pressure_panel(o: &Outcome) -> Panel {
 }
 
 /// Writes the figures and summaries into `out`, prints the summary.
-pub fn run(out: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+pub fn run(out: &Path) -> Result<(), StudyError> {
+    std::fs::create_dir_all(out).map_err(StudyError::io("creating", out))?;
     let outcomes = run_all()?;
     write_file(&out.join("airbrake_summary.csv"), &summary_csv(&outcomes))?;
     let md = summary_markdown(&outcomes);

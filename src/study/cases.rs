@@ -5,6 +5,7 @@
 //! The `check` texts are prose; [`parse_check`] recognises the forms the chapter-4 and
 //! chapter-5 cases use and leaves anything else as [`Check::Unrecognised`], which is reported, never guessed at.
 
+use super::error::StudyError;
 use serde::Deserialize;
 use serde_json::Value;
 use std::path::Path;
@@ -75,9 +76,9 @@ impl Case {
 }
 
 /// Reads and parses a cases file.
-pub fn load(path: &Path) -> Result<CasesFile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("parsing {}: {e}", path.display()))
+pub fn load(path: &Path) -> Result<CasesFile, StudyError> {
+    let text = std::fs::read_to_string(path).map_err(StudyError::io("reading", path))?;
+    serde_json::from_str(&text).map_err(StudyError::json(format!("parsing {}", path.display())))
 }
 
 /// An acceptance criterion the study can evaluate.

@@ -1,6 +1,7 @@
 //! A case's `check`, evaluated on its runs: what was computed, beside what was reported.
 
 use super::cases::{self, Case, Check};
+use super::error::StudyError;
 use super::report::yes_no;
 use super::runner::Run;
 use crate::engine::Prediction;
@@ -65,19 +66,19 @@ pub(super) fn format_reported(v: Option<&Value>) -> String {
 }
 
 /// Stopping distance of a run, or why there is none.
-pub(super) fn distance_m(run: &Run) -> Result<f64, String> {
+pub(super) fn distance_m(run: &Run) -> Result<f64, StudyError> {
     match &run.outcome {
-        Ok(p) => p.stopping_distance_m.ok_or_else(|| format!("{} did not stop", run.role)),
-        Err(e) => Err(format!("{}: {e}", run.role)),
+        Ok(p) => p.stopping_distance_m.ok_or_else(|| StudyError::Check(format!("{} did not stop", run.role))),
+        Err(e) => Err(e.clone().within(&run.role)),
     }
 }
 
-pub(super) fn prediction(run: &Run) -> Result<&Prediction, String> {
-    run.outcome.as_ref().map_err(|e| format!("{}: {e}", run.role))
+pub(super) fn prediction(run: &Run) -> Result<&Prediction, StudyError> {
+    run.outcome.as_ref().map_err(|e| e.clone().within(&run.role))
 }
 
-pub(super) fn find_role<'a>(runs: &'a [Run], role: &str) -> Result<&'a Run, String> {
-    runs.iter().find(|r| r.role == role).ok_or_else(|| format!("the case has no {role}"))
+pub(super) fn find_role<'a>(runs: &'a [Run], role: &str) -> Result<&'a Run, StudyError> {
+    runs.iter().find(|r| r.role == role).ok_or_else(|| StudyError::Check(format!("the case has no {role}")))
 }
 
 pub(super) fn verdict(ok: bool) -> Verdict {
@@ -89,12 +90,12 @@ pub(super) fn verdict(ok: bool) -> Verdict {
 }
 
 /// Evaluates a check on a case's runs: the computed text and the verdict.
-pub(super) fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict), String> {
+pub(super) fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict), StudyError> {
     let first = runs.first().ok_or("the case has no requests")?;
     match check {
         Check::WithinPercent { quantity, percent, target } => {
             let p = prediction(first)?;
-            let json = serde_json::to_value(p).map_err(|e| e.to_string())?;
+            let json = serde_json::to_value(p).map_err(StudyError::json("the prediction as JSON"))?;
             let value = json
                 .get(quantity)
                 .and_then(Value::as_f64)
@@ -143,7 +144,7 @@ pub(super) fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict),
             }
             by_speed.sort_by(|a, b| a.0.total_cmp(&b.0));
             let [(v_lo, d_lo), (v_mid, d_mid), (v_hi, d_hi)] = by_speed[..] else {
-                return Err(format!("needs three runs, got {}", by_speed.len()));
+                return Err(StudyError::Check(format!("needs three runs, got {}", by_speed.len())));
             };
             let (gap_hi, gap_lo) = (d_hi - d_mid, d_mid - d_lo);
             Ok((
@@ -168,7 +169,10 @@ pub(super) fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict),
             let p = prediction(first)?;
             let loco = p.peak_normalized_creep_by_axle.first().ok_or("no axles in the prediction")?;
             if loco.len() != 6 {
-                return Err(format!("the first vehicle has {} axles, not the locomotive's six", loco.len()));
+                return Err(StudyError::Check(format!(
+                    "the first vehicle has {} axles, not the locomotive's six",
+                    loco.len()
+                )));
             }
             let mean = loco.iter().sum::<f64>() / loco.len() as f64;
             let axles = loco.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(", ");
@@ -223,7 +227,9 @@ pub(super) fn evaluate(check: &Check, runs: &[Run]) -> Result<(String, Verdict),
             }
             Ok((computed.join("; "), overall))
         }
-        Check::SameAs { case_id } => Err(format!("refers to {case_id}, which the file does not resolve")),
+        Check::SameAs { case_id } => {
+            Err(StudyError::Check(format!("refers to {case_id}, which the file does not resolve")))
+        }
         Check::ReportOnly => {
             let d = distance_m(first)?;
             Ok((format!("stopping_distance_m = {d:.1}"), Verdict::ReportOnly))
@@ -252,7 +258,7 @@ pub fn check_case(case: &Case, all: &[Case], runs: &[Run]) -> CheckOutcome {
     let text = case.check.clone().unwrap_or_default();
     let (computed, verdict) = match evaluate(&resolved_check(case, all), runs) {
         Ok(x) => x,
-        Err(why) => (String::new(), Verdict::NotEvaluated(why)),
+        Err(why) => (String::new(), Verdict::NotEvaluated(why.to_string())),
     };
     CheckOutcome {
         case_id: case.id.clone(),

@@ -13,6 +13,7 @@
 //! `fig_cmp_<adhesion>.svg`.
 
 use super::cases::CasesFile;
+use super::error::StudyError;
 use super::figures::{write_figure, Quantity};
 use super::report::{csv_field, md, opt, trace_csv, write_file, yes_no};
 use super::runner::{run_request, Mode, Run};
@@ -141,7 +142,7 @@ fn csv(blocks: &[Block]) -> String {
                     opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 5),
                     csv_field(&note(b, r)),
                 ),
-                Err(e) => writeln!(s, "{head},,,,,,,,,,{}", csv_field(e)),
+                Err(e) => writeln!(s, "{head},,,,,,,,,,{}", csv_field(&e.to_string())),
             };
         }
     }
@@ -171,7 +172,7 @@ fn markdown(blocks: &[Block]) -> String {
                     opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 4),
                     md(&note(b, r)),
                 ),
-                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | | |", md(&r.role), md(e)),
+                Err(e) => writeln!(s, "| {} | not run: {} | | | | | | | |", md(&r.role), md(&e.to_string())),
             };
         }
         let best = match b.best_safe_notch {
@@ -211,7 +212,7 @@ fn plotted(block: &Block) -> Vec<(&Prediction, String)> {
 }
 
 /// Runs the comparison into `out`; returns the Markdown tables.
-pub fn run(file: &CasesFile, out: &Path) -> Result<String, String> {
+pub fn run(file: &CasesFile, out: &Path) -> Result<String, StudyError> {
     let base_case = file.cases.iter().find(|c| c.id == BASE_CASE).ok_or(format!("no case {BASE_CASE} in the file"))?;
     let base = base_case.request.clone().ok_or(format!("{BASE_CASE} has no request"))?;
     let profile = base.get("adhesion").cloned().ok_or(format!("{BASE_CASE} has no adhesion"))?;
@@ -248,15 +249,17 @@ pub fn run(file: &CasesFile, out: &Path) -> Result<String, String> {
     let md = markdown(&blocks);
     write_file(&out.join("comparison.md"), &md)?;
 
-    let errors: Vec<String> = blocks
+    let errors: Vec<StudyError> = blocks
         .iter()
         .flat_map(|b| b.runs.iter().map(move |r| (b, r)))
-        .filter_map(|(b, r)| r.outcome.as_ref().err().map(|e| format!("{} {}: {e}", b.adhesion.name, r.role)))
+        .filter_map(|(b, r)| {
+            r.outcome.as_ref().err().map(|e| e.clone().within(format!("comparison {} {}", b.adhesion.name, r.role)))
+        })
         .collect();
     if errors.is_empty() {
         Ok(md)
     } else {
-        Err(format!("comparison runs failed: {}", errors.join("; ")))
+        Err(StudyError::Runs(errors))
     }
 }
 

@@ -1,6 +1,7 @@
 //! The study's figures: which runs and panels mirror which dissertation figure, and the
 //! series each panel plots from the traced predictions.
 
+use super::error::StudyError;
 use super::plot::{self, Panel, Series};
 use super::runner::Run;
 use crate::engine::Prediction;
@@ -307,7 +308,7 @@ pub fn write_figure(
     caption: &str,
     selected: &[(&Prediction, &str)],
     panels: &[Quantity],
-) -> Result<(), String> {
+) -> Result<(), StudyError> {
     let panels: Vec<Panel> = panels
         .iter()
         .map(|&q| {
@@ -325,7 +326,7 @@ pub fn write_figure(
 }
 
 /// Writes every figure whose runs are all there; returns the files written.
-pub fn write_figures(runs: &[Run], out: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn write_figures(runs: &[Run], out: &Path) -> Result<Vec<PathBuf>, StudyError> {
     let mut written = Vec::new();
     for fig in FIGURES {
         let mut selected = Vec::new();

@@ -5,9 +5,12 @@ pub mod calibrate;
 pub mod cases;
 pub mod checks;
 pub mod compare;
+pub mod error;
 pub mod figures;
 pub mod plot;
 pub mod ptc;
 pub mod report;
 pub mod runner;
+
+pub use error::StudyError;
 pub mod seed;

@@ -1,6 +1,7 @@
 //! Line plots as SVG: one figure of side-by-side panels sharing a caption, each panel with
 //! labelled axes (units in the label) and a legend.
 
+use super::error::StudyError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -102,8 +103,8 @@ fn legend_position(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPo
     best.1
 }
 
-fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", panel.title);
+fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<(), StudyError> {
+    let e = |e: DrawingAreaErrorKind<_>| StudyError::Plot(format!("drawing {}: {e}", panel.title));
     let (x0, x1) = range(panel.series.iter().flat_map(|s| s.x.iter().copied()), 0.0);
     let (y0, y1) = range(panel.series.iter().flat_map(|s| s.y.iter().copied()), 0.05);
     // Start distance, speed and time axes at zero, as the dissertation's figures do.
@@ -163,13 +164,13 @@ fn draw_panel(area: &DrawingArea<SVGBackend, Shift>, panel: &Panel) -> Result<()
 
 /// Writes `panels` under `caption` into an SVG file: side by side up to three, else in two
 /// rows.
-pub fn write_svg(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), String> {
-    let n = u32::try_from(panels.len().max(1)).map_err(|_| "too many panels".to_string())?;
+pub fn write_svg(path: &Path, caption: &str, panels: &[Panel]) -> Result<(), StudyError> {
+    let n = u32::try_from(panels.len().max(1)).map_err(|_| StudyError::Plot("too many panels".into()))?;
     let rows = if n <= 3 { 1 } else { 2 };
     let cols = n.div_ceil(rows);
     let size = (PANEL_WIDTH_PX * cols, PANEL_HEIGHT_PX * rows + CAPTION_HEIGHT_PX);
     let root = SVGBackend::new(path, size).into_drawing_area();
-    let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
+    let e = |e: DrawingAreaErrorKind<_>| StudyError::Plot(format!("drawing {}: {e}", path.display()));
     root.fill(&WHITE).map_err(e)?;
     let (top, body) = root.split_vertically(CAPTION_HEIGHT_PX);
     top.titled(caption, ("sans-serif", 22)).map_err(e)?;

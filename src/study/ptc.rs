@@ -6,6 +6,7 @@
 //! nominal, with the warning and enforcement points. Reduced fidelity: on this train it agrees
 //! with full fidelity to 0.03 % and each run takes milliseconds, where the study runs thousands.
 
+use super::error::StudyError;
 use super::plot::{write_svg, Panel, Series};
 use super::report::write_file;
 use super::runner::{scenario, Mode};
@@ -25,8 +26,8 @@ pub const TARGET_M: f64 = 2500.0;
 pub const REACTION_S: f64 = 2.0;
 /// Warning time (s).
 pub const WARNING_S: f64 = 10.0;
-/// Confidence of the braking curve (-).
-pub const CONFIDENCE: f64 = 0.95;
+/// Confidence of the braking curve (-): the service's default.
+pub const CONFIDENCE: f64 = crate::engine::ptc::DEFAULT_CONFIDENCE;
 /// Speed step of the braking curve (km/h).
 pub const CURVE_STEP_KMH: f64 = 20.0;
 /// Draws of the stop-location distribution, and of each braking distance of the curve.
@@ -76,13 +77,13 @@ fn question() -> Question {
 }
 
 /// Runs the study.
-pub fn run_all() -> Result<Outcome, String> {
+pub fn run_all() -> Result<Outcome, StudyError> {
     let budget = Budget::unlimited();
-    let stop = predict(&scenario(&request(false), Mode::AsGiven)?, &budget).map_err(|e| format!("engine: {e}"))?;
+    let stop = predict(&scenario(&request(false), Mode::AsGiven)?, &budget).map_err(StudyError::Engine)?;
     let on_descent = scenario(&request(true), Mode::AsGiven)?;
-    let confident = assess(&on_descent, &question(), &budget).map_err(|e| format!("engine: {e}"))?;
-    let nominal = assess(&Scenario { uncertainty: None, ..on_descent }, &question(), &budget)
-        .map_err(|e| format!("engine: {e}"))?;
+    let confident = assess(&on_descent, &question(), &budget).map_err(StudyError::Engine)?;
+    let nominal =
+        assess(&Scenario { uncertainty: None, ..on_descent }, &question(), &budget).map_err(StudyError::Engine)?;
     Ok(Outcome { stop, confident, nominal })
 }
 
@@ -91,7 +92,7 @@ fn m(x: Option<f64>) -> String {
 }
 
 /// The summary as Markdown (docs/study.md quotes it).
-pub fn summary_markdown(o: &Outcome) -> Result<String, String> {
+pub fn summary_markdown(o: &Outcome) -> Result<String, StudyError> {
     let d = o.stop.distribution.as_ref().ok_or("the stop has no distribution")?;
     let mut s = format!(
         "Stop on level track: nominal {} m, mean {} m, sd {} m, {} draws of which {} simulated (largest surrogate error {:.3} %).\n\n",
@@ -150,7 +151,7 @@ fn vertical(label: String, x: f64, top: f64) -> Series {
 }
 
 /// Runs the study, writes its summary and figures into `out`, prints the summary.
-pub fn run(out: &Path) -> Result<(), String> {
+pub fn run(out: &Path) -> Result<(), StudyError> {
     let o = run_all()?;
     write(out, &o)?;
     print!("{}", summary_markdown(&o)?);
@@ -158,8 +159,8 @@ pub fn run(out: &Path) -> Result<(), String> {
 }
 
 /// Writes the summary and figures of an outcome into `out`.
-pub fn write(out: &Path, o: &Outcome) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+pub fn write(out: &Path, o: &Outcome) -> Result<(), StudyError> {
+    std::fs::create_dir_all(out).map_err(StudyError::io("creating", out))?;
     let md = summary_markdown(o)?;
     write_file(&out.join("ptc_summary.md"), &md)?;
     let d = o.stop.distribution.as_ref().ok_or("the stop has no distribution")?;

@@ -1,6 +1,7 @@
 //! The study's tables: CSV and Markdown of the runs and checks, and the traces as CSV.
 
 use super::checks::CheckOutcome;
+use super::error::StudyError;
 use super::runner::Run;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -29,8 +30,8 @@ pub fn opt(v: Option<f64>, decimals: usize) -> String {
 }
 
 /// Writes `text` to `path`, naming the path in the error.
-pub fn write_file(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("writing {}: {e}", path.display()))
+pub fn write_file(path: &Path, text: &str) -> Result<(), StudyError> {
+    std::fs::write(path, text).map_err(StudyError::io("writing", path))
 }
 
 /// One row per run: stopping distance and time, creep, lock-up, couplers, tracking.
@@ -60,7 +61,7 @@ pub fn summary_csv(runs: &[Run]) -> String {
                 opt(p.controller.as_ref().and_then(|c| c.worst_tracking_rms), 5),
                 opt(p.controller.as_ref().map(|c| c.saturated_time_s), 2),
             ),
-            Err(e) => writeln!(s, "{head},,,,,,,,,,,,,,{}", csv_field(e)),
+            Err(e) => writeln!(s, "{head},,,,,,,,,,,,,,{}", csv_field(&e.to_string())),
         };
     }
     s
@@ -110,7 +111,14 @@ pub fn summary_markdown(runs: &[Run], checks: &[CheckOutcome]) -> String {
                 opt(p.controller.as_ref().and_then(|c| c.tracking_rms), 4),
             ),
             Err(e) => {
-                writeln!(s, "| {} | {} | {} | error: {} | | | | | |", md(&r.case_id), md(&r.role), md(&r.varies), md(e))
+                writeln!(
+                    s,
+                    "| {} | {} | {} | error: {} | | | | | |",
+                    md(&r.case_id),
+                    md(&r.role),
+                    md(&r.varies),
+                    md(&e.to_string())
+                )
             }
         };
     }

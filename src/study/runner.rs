@@ -1,6 +1,7 @@
 //! Running the requests of a case: as given, or with a trace for the figures.
 
 use super::cases::Case;
+use super::error::StudyError;
 use crate::api::request::OutputSpec;
 use crate::api::PredictRequest;
 use crate::engine::{predict, Budget, Prediction, Scenario};
@@ -25,9 +26,9 @@ pub struct Run {
     /// What distinguishes this run from the others of its case (`-` for a lone run).
     pub varies: String,
     /// The prediction for the request as given, or why there is none.
-    pub outcome: Result<Prediction, String>,
+    pub outcome: Result<Prediction, StudyError>,
     /// The prediction with a trace, at [`TRACE_RTOL`], for traces and figures.
-    pub traced: Result<Prediction, String>,
+    pub traced: Result<Prediction, StudyError>,
 }
 
 /// Flattens a JSON value into `path → value` leaves (empty objects become a leaf `{}`).
@@ -109,21 +110,21 @@ pub enum Mode {
 }
 
 /// One request's scenario in the given mode.
-pub fn scenario(request: &Value, mode: Mode) -> Result<Scenario, String> {
+pub fn scenario(request: &Value, mode: Mode) -> Result<Scenario, StudyError> {
     let mut req: PredictRequest =
-        serde_json::from_value(request.clone()).map_err(|e| format!("malformed request: {e}"))?;
+        serde_json::from_value(request.clone()).map_err(StudyError::json("malformed request"))?;
     if mode != Mode::AsGiven {
         req.output = Some(OutputSpec { trace: Some(true), trace_interval_s: Some(TRACE_INTERVAL_S) });
     }
     if mode == Mode::TracedTight {
         req.model.get_or_insert_with(Default::default).rtol = Some(TRACE_RTOL);
     }
-    req.into_scenario().map_err(|e| format!("invalid request: {e}"))
+    req.into_scenario().map_err(StudyError::Invalid)
 }
 
 /// Runs one request in the given mode.
-pub fn run_request(request: &Value, mode: Mode) -> Result<Prediction, String> {
-    predict(&scenario(request, mode)?, &Budget::unlimited()).map_err(|e| format!("engine: {e}"))
+pub fn run_request(request: &Value, mode: Mode) -> Result<Prediction, StudyError> {
+    predict(&scenario(request, mode)?, &Budget::unlimited()).map_err(StudyError::Engine)
 }
 
 /// Every request of a case, as given and traced (chapter 4 at [`TRACE_RTOL`]).

@@ -23,33 +23,34 @@
 
 use super::cases::{self, Case, CasesFile};
 use super::checks::check_case;
+use super::error::StudyError;
 use super::figures::write_figures;
 use super::report::{checks_csv, summary_csv, summary_markdown, trace_csv, write_file};
 use super::runner::{run_case, Run};
 use std::path::Path;
 
 /// The project's copy of the seed validation file, the cases the study runs unless told
-/// otherwise (`tests/data/seed-cases.json`, embedded so the study runs from any directory).
-pub const EMBEDDED_CASES: &str = include_str!("../../tests/data/seed-cases.json");
+/// otherwise (`validation/seed-cases.json`, embedded so the study runs from any directory).
+pub const EMBEDDED_CASES: &str = include_str!("../../validation/seed-cases.json");
 
 /// The cases file at `path`, or the embedded copy; with a name for messages.
-fn cases_file(path: Option<&Path>) -> Result<(CasesFile, String), String> {
+fn cases_file(path: Option<&Path>) -> Result<(CasesFile, String), StudyError> {
     match path {
         Some(p) => Ok((cases::load(p)?, p.display().to_string())),
         None => {
-            let file = serde_json::from_str(EMBEDDED_CASES).map_err(|e| format!("parsing the embedded cases: {e}"))?;
-            Ok((file, "the embedded tests/data/seed-cases.json".to_string()))
+            let file = serde_json::from_str(EMBEDDED_CASES).map_err(StudyError::json("parsing the embedded cases"))?;
+            Ok((file, "the embedded validation/seed-cases.json".to_string()))
         }
     }
 }
 
 /// Runs the study, printing a table and writing CSV and SVG files into `out`.
-pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
+pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), StudyError> {
     let (file, origin) = cases_file(cases_path)?;
-    std::fs::create_dir_all(out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(StudyError::io("creating", out))?;
     let studied: Vec<&Case> = file.cases.iter().filter(|c| c.is_chapter_4() || c.is_chapter_5()).collect();
     if studied.is_empty() {
-        return Err(format!("{origin} has no chapter-4 or chapter-5 (ch4*, ch5*) cases"));
+        return Err(StudyError::Check(format!("{origin} has no chapter-4 or chapter-5 (ch4*, ch5*) cases")));
     }
     let n_ch5 = studied.iter().filter(|c| c.is_chapter_5()).count();
     eprintln!("study seed: {} chapter-4 and {n_ch5} chapter-5 cases from {origin}", studied.len() - n_ch5);
@@ -81,11 +82,12 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
         out.display()
     );
 
-    let errors: Vec<String> = runs
+    let errors: Vec<StudyError> = runs
         .iter()
         .flat_map(|r| {
-            let as_given = r.outcome.as_ref().err().map(|e| format!("{} {}: {e}", r.case_id, r.role));
-            let traced = r.traced.as_ref().err().map(|e| format!("{} {} (trace run): {e}", r.case_id, r.role));
+            let as_given = r.outcome.as_ref().err().map(|e| e.clone().within(format!("{} {}", r.case_id, r.role)));
+            let traced =
+                r.traced.as_ref().err().map(|e| e.clone().within(format!("{} {} (trace run)", r.case_id, r.role)));
             as_given.into_iter().chain(traced)
         })
         .chain(comparison.err())
@@ -93,7 +95,7 @@ pub fn run(cases_path: Option<&Path>, out: &Path) -> Result<(), String> {
     if errors.is_empty() {
         Ok(())
     } else {
-        Err(format!("{} runs failed: {}", errors.len(), errors.join("; ")))
+        Err(StudyError::Runs(errors))
     }
 }
 
@@ -112,6 +114,6 @@ mod tests {
     #[test]
     fn a_missing_cases_file_is_named_in_the_error() {
         let e = cases_file(Some(Path::new("no/such/seed-cases.json"))).unwrap_err();
-        assert!(e.contains("no/such/seed-cases.json"), "{e}");
+        assert!(e.to_string().contains("no/such/seed-cases.json"), "{e}");
     }
 }
