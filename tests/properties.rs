@@ -20,7 +20,9 @@ const NOISE: f64 = 1e-4;
 /// Creepage is below 0.3 % in service, so the effect on distance stays below 0.1 %.
 const MOTOR_SPEED_EFFECT: f64 = 1e-3;
 
-fn train(wagons: usize, wagon_mass_kg: f64) -> Vec<VehicleParams> {
+/// One SD90MAC and `wagons` loaded wagons of the given carbody mass (common.rs's `train` with
+/// the wagon's mass a property's variable).
+fn train_of_mass(wagons: usize, wagon_mass_kg: f64) -> Vec<VehicleParams> {
     let mut v = vec![VehicleParams::locomotive_sd90mac()];
     let w = VehicleParams { carbody_mass_kg: wagon_mass_kg, ..VehicleParams::wagon_loaded() };
     v.extend(std::iter::repeat_n(w, wagons));
@@ -30,7 +32,7 @@ fn train(wagons: usize, wagon_mass_kg: f64) -> Vec<VehicleParams> {
 /// The default control (per-axle MRAC, calibrated measurement) on `wagons` loaded wagons of
 /// the given mass; AC without the air brake, as in chapter 5.
 fn mrac(wagons: usize, wagon_mass_kg: f64, v: f64, mu: f64, ac: bool) -> Scenario {
-    let mut s = Scenario::seed_notch(train(wagons, wagon_mass_kg), v, mu, 1);
+    let mut s = Scenario::seed_notch(train_of_mass(wagons, wagon_mass_kg), v, mu, 1);
     s.braking.control = Control::Mrac(MracParams::default());
     if ac {
         s.braking.motor = MotorKind::Ac;
@@ -66,29 +68,29 @@ proptest! {
 
     #[test]
     fn faster_never_stops_shorter(wagons in 1usize..4, v in 30.0f64..100.0, dv in 1.0f64..20.0, mu in 0.25f64..0.5, notch in 1u8..=3) {
-        let a = distance(&Scenario::seed_notch(train(wagons, 130_000.0), v, mu, notch));
-        let b = distance(&Scenario::seed_notch(train(wagons, 130_000.0), v + dv, mu, notch));
+        let a = distance(&Scenario::seed_notch(train_of_mass(wagons, 130_000.0), v, mu, notch));
+        let b = distance(&Scenario::seed_notch(train_of_mass(wagons, 130_000.0), v + dv, mu, notch));
         prop_assert!(b >= a * (1.0 - NOISE), "{v} km/h: {a} m, {} km/h: {b} m", v + dv);
     }
 
     #[test]
     fn heavier_never_stops_shorter(wagons in 1usize..4, m in 30_000.0f64..120_000.0, dm in 1_000.0f64..40_000.0, notch in 1u8..=3) {
-        let a = distance(&Scenario::seed_notch(train(wagons, m), 54.0, 0.4, notch));
-        let b = distance(&Scenario::seed_notch(train(wagons, m + dm), 54.0, 0.4, notch));
+        let a = distance(&Scenario::seed_notch(train_of_mass(wagons, m), 54.0, 0.4, notch));
+        let b = distance(&Scenario::seed_notch(train_of_mass(wagons, m + dm), 54.0, 0.4, notch));
         prop_assert!(b >= a * (1.0 - NOISE), "{m} kg: {a} m, {} kg: {b} m", m + dm);
     }
 
     #[test]
     fn more_adhesion_never_stops_longer(v in 30.0f64..90.0, mu in 0.12f64..0.4, dmu in 0.01f64..0.2, notch in 1u8..=3) {
-        let a = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu, notch));
-        let b = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu + dmu, notch));
+        let a = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch));
+        let b = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu + dmu, notch));
         prop_assert!(b <= a * (1.0 + MOTOR_SPEED_EFFECT), "μ {mu}: {a} m, μ {}: {b} m", mu + dmu);
     }
 
     #[test]
     fn higher_notch_never_stops_longer(v in 30.0f64..90.0, mu in 0.15f64..0.5, notch in 1u8..3) {
-        let a = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu, notch));
-        let b = distance(&Scenario::seed_notch(train(2, 130_000.0), v, mu, notch + 1));
+        let a = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch));
+        let b = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch + 1));
         prop_assert!(b <= a * (1.0 + NOISE), "notch {notch}: {a} m, notch {}: {b} m", notch + 1);
     }
 

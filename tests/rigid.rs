@@ -1,6 +1,6 @@
 //! Rigid fidelity (the train as one body, every vehicle's forces, quasi-static couplers) against
-//! hybrid: the stopping distance within 0.1 % (issue 26) and the same verdicts (`stopped`,
-//! `wheel_lockup`, `lockup_vehicles`) on the air-braked cases ALTRIOS was compared on
+//! hybrid: the stopping distance within 0.1 % and the same verdicts (`stopped`, `wheel_lockup`,
+//! `lockup_vehicles`) on the air-braked cases ALTRIOS was compared on
 //! (`../shared/tools/altrios/cases.py`, written out here so the test needs nothing beside the
 //! clone), the vehicle library's presets, distributed power, and slides.
 
@@ -10,7 +10,8 @@ use ptc_brake::engine::scenario::Fidelity;
 use ptc_brake::engine::{Prediction, Scenario};
 use serde_json::{json, Value};
 
-/// What issue 26 holds rigid to against hybrid (-).
+/// How close rigid's stopping distance must come to hybrid's (-): 0.1 %, the agreement that lets
+/// it stand in for hybrid where only distances are needed.
 const AGREEMENT: f64 = 1e-3;
 
 fn at(s: &Scenario, f: Fidelity) -> Prediction {

@@ -25,9 +25,5 @@ fn solver_statistics_match_the_snapshot() {
             }),
         );
     }
-    let now = Value::Object(now);
-    let Some(before) = snapshot(path, &now) else { return };
-    for id in CASES {
-        assert_eq!(now[id], before[id], "{id}: solver statistics changed; if intended, regenerate the snapshot");
-    }
+    assert_matches_snapshot(path, &Value::Object(now));
 }

@@ -1,17 +1,17 @@
 //! The verdict must not depend on the tolerance a user picks. Looser than 1e-5 it did (false
 //! wheel lock-ups), so the request caps `model.rtol` at 1e-5; here every allowed tolerance is
 //! checked to give the verdict of 1e-6 on the chapter-5 cases, at full fidelity and at hybrid
-//! (the fastest settings a request can choose), and the measurement behind the cap can be
-//! re-run (ignored test, --nocapture shows the table).
+//! (the fastest settings a request can choose). The measurement behind the cap is a bench:
+//! `cargo bench --bench tolerance` prints its table.
 
 mod common;
 use common::*;
 
 /// Each case at its default settings (full fidelity for these trains, rtol 1e-6) against the
 /// loosest allowed tolerance, at full fidelity and at hybrid: wagons lumped at that tolerance is
-/// the fastest answer a request can ask for on a short train (issue 12's 4-car rows,
+/// the fastest answer a request can ask for on a short train (BENCHMARKS.md's 4-car rows,
 /// `scripts/fast-timings`). Both must give the default's verdict (`stopped`, `wheel_lockup`,
-/// `lockup_vehicles`) and its distance within 1e-3 (the issue allows 1 % for the tolerance and
+/// `lockup_vehicles`) and its distance within 1e-3 (1 % is allowed for the tolerance and
 /// 0.5 % for the fidelity). Measured at most 3.5e-5 at full fidelity and 5.4e-4 at hybrid
 /// (ch4.5.1-loaded: 257.14 m against 257.01 m, the hybrid's own difference).
 #[test]
@@ -54,36 +54,4 @@ fn a_looser_tolerance_is_refused_naming_the_field() {
     let e = r.into_scenario().unwrap_err();
     assert_eq!(e.field, "model.rtol");
     assert!(e.message.contains("1e-5"), "{e}");
-}
-
-#[test]
-#[ignore = "a measurement: cargo test --release --test tolerance -- --ignored --nocapture"]
-fn verdict_and_distance_against_rtol() {
-    let cases = seed_cases();
-    for c in cases["cases"].as_array().unwrap() {
-        let Some(req) = c.get("request") else { continue };
-        let mut base = scenario(req);
-        base.model.rtol = 1e-6;
-        let p0 = run(&base);
-        for rtol in [1e-3, 3e-4, 1e-4, 1e-5] {
-            let mut s = base.clone();
-            s.model.rtol = rtol;
-            let p = run(&s);
-            let rel = match (p.stopping_distance_m, p0.stopping_distance_m) {
-                (Some(a), Some(b)) => (a - b) / b,
-                _ => f64::NAN,
-            };
-            println!(
-                "{:28} rtol {rtol:e}: stopped {} lockup {} (ref {} {}), distance {:+.3e} rel, steps {} vs {}",
-                c["id"].as_str().unwrap_or("?"),
-                p.stopped,
-                p.wheel_lockup,
-                p0.stopped,
-                p0.wheel_lockup,
-                rel,
-                p.solver.steps,
-                p0.solver.steps
-            );
-        }
-    }
 }

@@ -149,9 +149,10 @@ mod tests {
         serde_json::from_str(include_str!("../../../examples/requests/notch2-three-cars.json")).unwrap()
     }
 
-    fn parse(v: serde_json::Value) -> Result<Scenario, String> {
-        let r: PredictRequest = serde_json::from_value(v).map_err(|e| e.to_string())?;
-        r.into_scenario().map_err(|e| e.to_string())
+    /// A request value through both stages: decoding (400) and validation (422).
+    fn parse(v: serde_json::Value) -> Result<Scenario, Box<dyn std::error::Error>> {
+        let r: PredictRequest = serde_json::from_value(v)?;
+        Ok(r.into_scenario()?)
     }
 
     #[test]
@@ -166,30 +167,30 @@ mod tests {
     fn unknown_fields_are_rejected() {
         let mut v = base();
         v["initial_speed_kph"] = serde_json::json!(54);
-        assert!(parse(v).unwrap_err().contains("initial_speed_kph"));
+        assert!(parse(v).unwrap_err().to_string().contains("initial_speed_kph"));
     }
 
     #[test]
     fn errors_name_field_and_bound() {
         let mut v = base();
         v["initial_speed_kmh"] = serde_json::json!(300);
-        let e = parse(v).unwrap_err();
+        let e = parse(v).unwrap_err().to_string();
         assert!(e.contains("initial_speed_kmh") && e.contains("250"), "{e}");
         let mut v = base();
         v["adhesion"] = serde_json::json!({"constant": 1.5});
-        assert!(parse(v).unwrap_err().contains("adhesion.constant"));
+        assert!(parse(v).unwrap_err().to_string().contains("adhesion.constant"));
         let mut v = base();
         v["consist"] = serde_json::json!([]);
-        assert!(parse(v).unwrap_err().starts_with("consist"));
+        assert!(parse(v).unwrap_err().to_string().starts_with("consist"));
         let mut v = base();
         v["consist"][1] = serde_json::json!({"vehicle": {"kind": "wagon", "carbody_mass_kg": -5}});
-        assert!(parse(v).unwrap_err().contains("consist[1].vehicle.carbody_mass_kg"));
+        assert!(parse(v).unwrap_err().to_string().contains("consist[1].vehicle.carbody_mass_kg"));
         let mut v = base();
         v["adhesion"] = serde_json::json!({"by_time_s": [[0, 0.3], [0, 0.2]]});
-        assert!(parse(v).unwrap_err().contains("strictly increasing"));
+        assert!(parse(v).unwrap_err().to_string().contains("strictly increasing"));
         let mut v = base();
         v["consist"] = serde_json::json!([{"preset": "locomotive_sd90mac", "count": 30}]);
-        assert!(parse(v).unwrap_err().contains("at most 24 locomotives"));
+        assert!(parse(v).unwrap_err().to_string().contains("at most 24 locomotives"));
     }
 
     #[test]
