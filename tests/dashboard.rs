@@ -316,6 +316,24 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         "the note names only what is missing: {note}"
     );
     check_against_api(&app, &page).await;
+    // The inputs' bounds are the service's, read from its OpenAPI document (api::bounds).
+    let b = ptc_brake::api::bounds::INITIAL_SPEED_KMH;
+    let bounds = session
+        .js("const i = document.querySelector('#trains input[data-key=speed]'); return [Number(i.min), Number(i.max)];")
+        .await;
+    assert_eq!(
+        [bounds[0].as_f64(), bounds[1].as_f64()],
+        [Some(b.min), Some(b.max)],
+        "the speed input's bounds: {bounds}"
+    );
+    let m = ptc_brake::api::bounds::SAFETY_MARGIN_M;
+    let margin =
+        session.js("const i = document.getElementById('safety-margin'); return [Number(i.min), Number(i.max)];").await;
+    assert_eq!(
+        [margin[0].as_f64(), margin[1].as_f64()],
+        [Some(m.min), Some(m.max)],
+        "the safety margin's bounds: {margin}"
+    );
     let first_round_ms = session.js("return document.getElementById('service-status').dataset.lastRoundMs;").await;
     println!("first round of predictions and spacings, as the page timed it: {} ms", number(&first_round_ms));
     session.screenshot(&shots.join("dashboard-1280x800.png")).await;

@@ -230,8 +230,11 @@ fn the_braking_curve_replayed_from_its_braking_points_reaches_the_target() {
     let s = descent();
     let q = question(1500.0, 10.0);
     let a = enforcement::assess(&s, &q, &Budget::unlimited()).expect("runs");
-    let speeds: Vec<f64> = a.curve.iter().map(|p| (p.speed_kmh * 1e6).round() / 1e6).collect();
+    // The reported speeds are the grid's in km/h, exactly.
+    let speeds: Vec<f64> = a.curve.iter().map(|p| p.speed_kmh).collect();
     assert_eq!(speeds, vec![10.0, 30.0, 50.0]);
+    // The grid as the engine runs it (m/s), for the replays.
+    let grid = enforcement::curve_speeds_mps(q.target_speed_mps, s.initial_speed_mps, q.curve_step_mps);
     assert_eq!(a.curve[0].braking_start_m, Some(1500.0));
     let flat = enforcement::braking(
         &Scenario { track: Default::default(), ..s.clone() },
@@ -243,9 +246,9 @@ fn the_braking_curve_replayed_from_its_braking_points_reaches_the_target() {
     .expect("runs")
     .distance_m
     .expect("slows");
-    for p in &a.curve[1..] {
+    for (p, &speed_mps) in a.curve.iter().zip(&grid).skip(1) {
         let start = p.braking_start_m.expect("a start");
-        let mut replay = shifted(&s, start, p.speed_kmh / 3.6);
+        let mut replay = shifted(&s, start, speed_mps);
         replay.model.end_speed_mps = q.target_speed_mps;
         let d = run_m(&replay);
         assert!((start + d - 1500.0).abs() < 0.05, "{} km/h: {start} + {d}", p.speed_kmh);

@@ -18,6 +18,9 @@ pub struct DecodeError {
 /// The UTF-8 byte-order mark, which some editors write at the start of a file.
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 
+/// serde_json's "number out of range", in words: a number beyond what a 64-bit float holds.
+const NUMBER_OUT_OF_RANGE: &str = "is a number out of range (a JSON number here must be within ±1.8e308)";
+
 /// Decodes a JSON document.
 pub fn json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     let bytes = bytes.strip_prefix(BOM).unwrap_or(bytes);
@@ -28,18 +31,15 @@ pub fn json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
         // of "exactly one of" forms given none or several keys.
         let valid = serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok();
         let syntax = e.inner().classify() == serde_json::error::Category::Syntax;
-        if valid && syntax && !d.field.is_empty() && !d.message.starts_with("has too many values") {
+        if syntax && strip_location(&e.inner().to_string()) == "number out of range" {
+            d.message = located(e.inner(), NUMBER_OUT_OF_RANGE);
+        } else if valid && syntax && !d.field.is_empty() && !d.message.starts_with("has too many values") {
             d.message = located(e.inner(), "must name exactly one of its forms (one key; see the schema's oneOf)");
         }
         d
     })?;
     de.end().map_err(|e| DecodeError { field: String::new(), message: located(&e, "text after the JSON value") })?;
     Ok(value)
-}
-
-/// Decodes an already parsed JSON value (a batch item): the path is known, the line is not.
-pub fn json_value<T: DeserializeOwned>(value: serde_json::Value) -> Result<T, DecodeError> {
-    serde_path_to_error::deserialize(value).map_err(|e| json_error(&e))
 }
 
 /// Decodes a URL query string (`a=1&b=x`).
@@ -256,6 +256,13 @@ mod tests {
             assert_eq!(e.field, "form", "{text}");
             assert!(e.message.starts_with("must name exactly one of its forms"), "{text}: {}", e.message);
         }
+    }
+
+    #[test]
+    fn a_number_beyond_a_float_says_so() {
+        let e = json::<Outer>(br#"{"speed_kmh": 1e400, "items": []}"#).unwrap_err();
+        assert_eq!(e.field, "speed_kmh");
+        assert!(e.message.starts_with(NUMBER_OUT_OF_RANGE), "{}", e.message);
     }
 
     #[test]

@@ -1,4 +1,6 @@
-//! The validation error and the short number format its messages use.
+//! The validation error, and the short number format its messages use ([`num`], the engine's).
+
+pub use crate::engine::text::num;
 
 /// A request that makes no physical sense: which field, and what bound it broke.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -10,48 +12,15 @@ pub struct RequestError {
     pub message: String,
 }
 
+impl RequestError {
+    /// The same error for a request nested under `prefix` (`train`, `follower`): its field
+    /// path gains the prefix.
+    pub fn within(self, prefix: &str) -> RequestError {
+        RequestError { field: format!("{prefix}.{}", self.field), message: self.message }
+    }
+}
+
 /// A [`RequestError`] for `field`.
 pub fn err(field: impl Into<String>, message: impl Into<String>) -> RequestError {
     RequestError { field: field.into(), message: message.into() }
-}
-
-/// A number as a person reads it: at most six significant digits, exponent form when very
-/// small or very large (`1e308`, not 309 digits).
-pub fn num(v: f64) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    if v != 0.0 && (v.abs() < 1e-4 || v.abs() >= 1e9) {
-        let s = format!("{v:.5e}");
-        // Trim the mantissa's trailing zeros: 1.00000e308 → 1e308.
-        match s.split_once('e') {
-            Some((m, e)) => {
-                let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
-                format!("{m}e{e}")
-            }
-            None => s,
-        }
-    } else {
-        let s = format!("{}", (v * 1e6).round() / 1e6);
-        if s.len() > 12 {
-            format!("{v:.3}")
-        } else {
-            s
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::num;
-
-    #[test]
-    fn numbers_print_short() {
-        assert_eq!(num(1e308), "1e308");
-        assert_eq!(num(-1.5e-7), "-1.5e-7");
-        assert_eq!(num(250.0), "250");
-        assert_eq!(num(0.1 + 0.2), "0.3");
-        assert_eq!(num(1006.5234567), "1006.523457");
-        assert_eq!(num(0.0), "0");
-    }
 }

@@ -1,11 +1,12 @@
-//! Optional bearer-token authentication of the prediction and spacing routes.
+//! Optional bearer-token authentication of the simulation routes.
 //!
 //! Off while `auth.tokens` is empty (the default). With tokens configured, `POST /predict`,
-//! `GET /predict`, `POST /predict/batch` and `POST /spacing` need `Authorization: Bearer
+//! `GET /predict`, `POST /predict/batch`, `POST /enforcement` and `POST /spacing` need `Authorization: Bearer
 //! <token>` naming one of them; anything else answers 401 problem+json with
 //! `WWW-Authenticate: Bearer`. Health, readiness, metrics, the OpenAPI document and the docs
 //! stay open. Tokens are compared in constant time.
 
+use super::configuration::Secret;
 use super::error::ServiceError;
 use super::state::SharedState;
 use axum::extract::{Request, State};
@@ -27,8 +28,8 @@ pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
 }
 
 /// Whether `presented` is one of `tokens`; every token is compared, whatever the outcome.
-pub fn token_matches(tokens: &[String], presented: &[u8]) -> bool {
-    tokens.iter().fold(false, |found, t| constant_time_eq(t.as_bytes(), presented) | found)
+pub fn token_matches(tokens: &[Secret], presented: &[u8]) -> bool {
+    tokens.iter().fold(false, |found, t| constant_time_eq(t.expose(), presented) | found)
 }
 
 /// The token of an `Authorization: Bearer <token>` header (scheme case-insensitive).
@@ -75,7 +76,7 @@ mod tests {
 
     #[test]
     fn any_configured_token_matches() {
-        let tokens = vec!["first-token-0123456789".to_string(), "second-token-0123456789".to_string()];
+        let tokens = vec![Secret::new("first-token-0123456789"), Secret::new("second-token-0123456789")];
         assert!(token_matches(&tokens, b"second-token-0123456789"));
         assert!(!token_matches(&tokens, b"third-token-0123456789"));
         assert!(!token_matches(&[], b"anything"));

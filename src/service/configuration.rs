@@ -70,6 +70,9 @@ pub struct ServerSettings {
     pub header_read_timeout_s: f64,
     /// Most connections open at once; past it new ones wait in the listen backlog.
     pub max_connections: usize,
+    /// Bytes of answers built and not yet taken by their clients above which the simulation
+    /// routes answer 503 (`crate::service::held`).
+    pub max_held_response_bytes: usize,
 }
 
 /// `[limits]`.
@@ -163,6 +166,12 @@ impl Secret {
     }
 }
 
+impl From<&str> for Secret {
+    fn from(s: &str) -> Self {
+        Self::new(s)
+    }
+}
+
 impl std::fmt::Debug for Secret {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(if self.0.is_empty() { "Secret(none)" } else { "Secret(redacted)" })
@@ -188,7 +197,8 @@ pub struct QuantizeSettings {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpacingSettings {
-    /// Share of the required spacing below which the margin is a caution.
+    /// Share of the required spacing below which the margin is a caution (-), in [0, 1]:
+    /// beyond 1 every answer would be a caution, whatever the gap.
     pub caution_share: f64,
 }
 
@@ -216,8 +226,8 @@ pub struct TelemetrySettings {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AuthSettings {
-    /// Accepted bearer tokens; empty: authentication off.
-    pub tokens: Vec<String>,
+    /// Accepted bearer tokens; empty: authentication off. Secrets: never shown by `Debug`.
+    pub tokens: Vec<Secret>,
 }
 
 impl Settings {
@@ -272,6 +282,9 @@ impl Settings {
         }
         if !(1..=crate::service::listener::MAX_CONNECTIONS).contains(&self.server.max_connections) {
             return invalid("server.max_connections", "must be between 1 and 1048576");
+        }
+        if self.server.max_held_response_bytes == 0 {
+            return invalid("server.max_held_response_bytes", "must be at least 1 byte");
         }
         if self.limits.max_batch_items == 0 {
             return invalid("limits.max_batch_items", "must be at least 1");
@@ -341,14 +354,14 @@ impl Settings {
         if !(q.mu_step.is_finite() && q.mu_step > 0.0 && q.mu_step < 1.0) {
             return invalid("cache.quantize.mu_step", "must be in (0, 1)");
         }
-        if !(self.spacing.caution_share.is_finite() && self.spacing.caution_share >= 0.0) {
-            return invalid("spacing.caution_share", "must be a non-negative number");
+        if !(0.0..=1.0).contains(&self.spacing.caution_share) {
+            return invalid("spacing.caution_share", "must be a share between 0 and 1");
         }
         for t in &self.auth.tokens {
-            if t.len() < MIN_TOKEN_LEN {
+            if t.expose().len() < MIN_TOKEN_LEN {
                 return invalid("auth.tokens", &format!("every token must have at least {MIN_TOKEN_LEN} characters"));
             }
-            if !t.bytes().all(|b| b.is_ascii_graphic()) {
+            if !t.expose().iter().all(|b| b.is_ascii_graphic()) {
                 return invalid("auth.tokens", "tokens may only contain visible ASCII characters (no spaces)");
             }
         }
@@ -488,5 +501,27 @@ mod tests {
         s.cache.redis_hmac_key = Secret::new("short");
         let e = s.validate().unwrap_err().to_string();
         assert!(e.contains("cache.redis_hmac_key") && !e.contains("short"), "{e}");
+    }
+
+    #[test]
+    fn bearer_tokens_stay_out_of_debug() {
+        let mut s = Settings::defaults().unwrap();
+        let token = "bearer-token-that-must-never-be-logged";
+        s.auth.tokens = vec![token.into()];
+        assert!(s.validate().is_ok());
+        let shown = format!("{s:?}");
+        assert!(!shown.contains(token) && shown.contains("Secret(redacted)"), "{shown}");
+    }
+
+    #[test]
+    fn a_caution_share_is_a_share() {
+        let mut s = Settings::defaults().unwrap();
+        for bad in [5.0, -0.1, f64::NAN] {
+            s.spacing.caution_share = bad;
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains("spacing.caution_share") && e.contains("between 0 and 1"), "{bad}: {e}");
+        }
+        s.spacing.caution_share = 1.0;
+        assert!(s.validate().is_ok());
     }
 }

@@ -13,6 +13,8 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+pub mod responses;
+
 /// Media type of problem bodies.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
@@ -87,6 +89,16 @@ pub enum ServiceError {
         /// Seconds for `Retry-After`.
         retry_after_s: u64,
     },
+    /// 503: answers already built wait for their readers beyond the configured bound.
+    #[error("{held_bytes} bytes of answers are waiting for their clients to read them (bound {limit_bytes}, server.max_held_response_bytes); retry in {retry_after_s} s")]
+    ResponsesHeld {
+        /// Bytes held now.
+        held_bytes: usize,
+        /// The bound.
+        limit_bytes: usize,
+        /// Seconds for `Retry-After`.
+        retry_after_s: u64,
+    },
     /// 503 from `/readyz`: draining for shutdown.
     #[error("{0}")]
     NotReady(String),
@@ -102,6 +114,15 @@ pub enum ServiceError {
 }
 
 impl ServiceError {
+    /// The same error for a request nested under `prefix`: a 422's field path gains the
+    /// prefix ([`RequestError::within`]); other errors are unchanged.
+    pub fn within(self, prefix: &str) -> ServiceError {
+        match self {
+            ServiceError::Invalid(r) => ServiceError::Invalid(r.within(prefix)),
+            other => other,
+        }
+    }
+
     /// The HTTP status of this error.
     pub fn status(&self) -> StatusCode {
         match self {
@@ -113,7 +134,9 @@ impl ServiceError {
             ServiceError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ServiceError::NotFound => StatusCode::NOT_FOUND,
             ServiceError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
-            ServiceError::Overloaded { .. } | ServiceError::NotReady(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ServiceError::Overloaded { .. } | ServiceError::ResponsesHeld { .. } | ServiceError::NotReady(_) => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
             ServiceError::SimulationBudget(_) | ServiceError::RequestTimeout => StatusCode::GATEWAY_TIMEOUT,
             ServiceError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -130,6 +153,7 @@ impl ServiceError {
             ServiceError::NotFound => ("not-found", "Not found"),
             ServiceError::MethodNotAllowed => ("method-not-allowed", "Method not allowed"),
             ServiceError::Overloaded { .. } => ("overloaded", "Simulation pool full"),
+            ServiceError::ResponsesHeld { .. } => ("responses-held", "Answers waiting for their readers"),
             ServiceError::NotReady(_) => ("not-ready", "Not ready"),
             ServiceError::SimulationBudget(_) => ("simulation-budget", "Simulation exceeded its wall-time budget"),
             ServiceError::RequestTimeout => ("request-timeout", "Request timed out"),
@@ -158,7 +182,9 @@ impl ServiceError {
                 _ => None,
             },
             retry_after_s: match self {
-                ServiceError::Overloaded { retry_after_s, .. } => Some(*retry_after_s),
+                ServiceError::Overloaded { retry_after_s, .. } | ServiceError::ResponsesHeld { retry_after_s, .. } => {
+                    Some(*retry_after_s)
+                }
                 _ => None,
             },
         }
@@ -206,6 +232,12 @@ impl ServiceError {
                 None => tracing::debug!("shedding: simulation pool full"),
             },
             ServiceError::RequestTimeout => tracing::warn!("request timed out"),
+            ServiceError::ResponsesHeld { .. } => {
+                metrics::counter!(crate::service::telemetry::names::SHED).increment(1);
+                if SHED_LOG.admit().is_some() {
+                    tracing::warn!(error = %self, "shedding: answers held for slow readers");
+                }
+            }
             other => tracing::debug!(error = %other, "request rejected"),
         }
     }
@@ -215,7 +247,9 @@ impl IntoResponse for ServiceError {
     fn into_response(self) -> Response {
         self.log();
         let mut res = self.status().into_response();
-        if let ServiceError::Overloaded { retry_after_s, .. } = &self {
+        if let ServiceError::Overloaded { retry_after_s, .. } | ServiceError::ResponsesHeld { retry_after_s, .. } =
+            &self
+        {
             res.headers_mut().insert(RETRY_AFTER, HeaderValue::from(*retry_after_s));
         }
         if let ServiceError::Unauthorized(_) = &self {

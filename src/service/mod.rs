@@ -9,14 +9,18 @@
 //! * [`pool`]: the simulation thread pool and its admission control.
 //! * [`cache`]: canonical keys, single flight, quantization.
 //! * [`state`]: shared state and the one path every prediction takes.
+//! * [`batch`]: a list of predictions sharing the places the batch gets.
+//! * [`held`]: answers built and not yet read, bounded.
 //! * [`extract`]: JSON and query extractors that answer problem+json.
-//! * [`auth`]: optional bearer-token authentication of the prediction and spacing routes.
+//! * [`auth`]: optional bearer-token authentication of the simulation routes (`/predict`, `/predict/batch`, `/enforcement`, `/spacing`).
 
 pub mod auth;
+pub mod batch;
 pub mod cache;
 pub mod configuration;
 pub mod error;
 pub mod extract;
+pub mod held;
 pub mod listener;
 pub mod pool;
 pub mod routes;

@@ -6,6 +6,7 @@ use super::cache::shared::SharedCacheError;
 use super::cache::{cache_header, PredictionCache};
 use super::configuration::Settings;
 use super::error::{render_problems, ServiceError};
+use super::held::{hold_responses, HeldResponses};
 use super::listener;
 use super::pool::{Pool, PoolBuildError};
 use super::routes;
@@ -62,6 +63,7 @@ pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
     )?;
     let cache = PredictionCache::new(&settings.cache)?;
     let openapi_json = serde_json::to_value(routes::openapi::ApiDoc::openapi())?;
+    let settings_held_limit = settings.server.max_held_response_bytes;
     Ok(Arc::new(AppState {
         limits: settings.request_limits(),
         settings,
@@ -69,6 +71,7 @@ pub fn build_state(settings: Settings) -> Result<SharedState, StartupError> {
         cache,
         draining: Default::default(),
         openapi_json,
+        held: Arc::new(HeldResponses::new(settings_held_limit)),
     }))
 }
 
@@ -115,7 +118,7 @@ pub fn with_layers(routes: Router, timeout: std::time::Duration) -> Router {
 pub fn router(state: SharedState) -> Router {
     let body_limit = state.settings.limits.max_body_bytes;
     let timeout = state.settings.request_timeout();
-    // Prediction and spacing: behind the optional bearer-token check (a no-op while
+    // The simulation routes: behind the optional bearer-token check (a no-op while
     // `auth.tokens` is empty). Everything else stays open.
     // `x-cache` only where the answer is one prediction.
     let protected = Router::new()
@@ -124,6 +127,7 @@ pub fn router(state: SharedState) -> Router {
         .route("/predict/batch", post(routes::batch::post_batch))
         .route("/spacing", post(routes::spacing::post_spacing))
         .route("/enforcement", post(routes::enforcement::post_enforcement))
+        .route_layer(from_fn_with_state(state.clone(), hold_responses))
         .route_layer(from_fn_with_state(state.clone(), require_bearer));
     let routes = Router::new()
         .merge(protected)

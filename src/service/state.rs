@@ -4,6 +4,7 @@
 use super::cache::{quantize, record_source, CacheKey, CacheSource, CacheStatus, PredictionCache, SimulatedInputs};
 use super::configuration::Settings;
 use super::error::ServiceError;
+use super::held::HeldResponses;
 use super::pool::Pool;
 use super::telemetry::names;
 use crate::api::request::Limits;
@@ -57,6 +58,8 @@ pub struct AppState {
     pub draining: AtomicBool,
     /// The generated OpenAPI document.
     pub openapi_json: serde_json::Value,
+    /// Answers waiting for their readers, against `server.max_held_response_bytes`.
+    pub held: Arc<HeldResponses>,
 }
 
 /// Cheaply clonable handle to the state.

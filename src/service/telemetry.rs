@@ -68,6 +68,8 @@ pub mod names {
     pub const POOL_CAPACITY: &str = "ptc_brake_pool_capacity";
     /// Counter: requests and batch items refused with 503.
     pub const SHED: &str = "ptc_brake_shed_total";
+    /// Gauge: bytes of answers built and not yet taken by their clients.
+    pub const RESPONSE_BYTES_HELD: &str = "ptc_brake_response_bytes_held";
 }
 
 /// Installs the global tracing subscriber (once per process; later calls do nothing).
@@ -227,7 +229,11 @@ fn describe() {
     describe_gauge!(names::POOL_QUEUE_DEPTH, "Admitted simulations waiting for a worker");
     describe_gauge!(names::POOL_THREADS, "Simulation worker threads");
     describe_gauge!(names::POOL_CAPACITY, "Places of the single-simulation lane: worker threads plus queue");
-    describe_counter!(names::SHED, "Requests (and batch items) refused with 503 because the pool was full");
+    describe_counter!(
+        names::SHED,
+        "Requests (and batch items) refused with 503 because the pool was full or answers were held"
+    );
+    describe_gauge!(names::RESPONSE_BYTES_HELD, "Bytes of answers built and not yet taken by their clients");
 }
 
 /// The `method` label: one of the standard methods, or `other`, so an invented method adds no

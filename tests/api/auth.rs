@@ -1,5 +1,5 @@
-//! Optional bearer-token authentication: off by default; with `auth.tokens`, the prediction and
-//! spacing routes answer 401 problem+json without a valid token, the operational routes stay
+//! Optional bearer-token authentication: off by default; with `auth.tokens`, the simulation
+//! routes (predict, batch, enforcement, spacing) answer 401 problem+json without a valid token, the operational routes stay
 //! open.
 
 use crate::helpers::{notch_request, spawn_app, spawn_app_with, TestApp};
@@ -41,6 +41,11 @@ fn protected() -> Vec<(&'static str, String, Option<Value>)> {
         ("GET", "/predict?locomotives=1&wagons=2&speed_kmh=54&mu=0.4&motor=dc&notch=2".into(), None),
         ("POST", "/predict/batch".into(), Some(json!([notch_request()]))),
         ("POST", "/spacing".into(), Some(json!({"follower": notch_request(), "gap_m": 1000, "safety_margin_m": 100}))),
+        (
+            "POST",
+            "/enforcement".into(),
+            Some(json!({"train": notch_request(), "target": {"distance_m": 900, "speed_kmh": 0}})),
+        ),
     ]
 }
 

@@ -36,6 +36,25 @@ async fn batch_answers_in_order_with_per_item_problems() {
     assert_ne!(items[3]["prediction"]["stopping_distance_m"], single["stopping_distance_m"]);
 }
 
+/// A duplicate key is decoded by the rule of `POST /predict` (a 400 naming it), not the last
+/// value winning: one parser for both.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_duplicate_key_is_the_same_400_in_a_batch_item_as_alone() {
+    let app = spawn_app().await;
+    let text = notch_request().to_string();
+    let duplicated = text.replacen('{', r#"{"initial_speed_kmh": 40, "#, 1);
+    let alone = app.post_raw("/predict", duplicated.clone()).await;
+    let p = alone.problem(400);
+    assert!(p["detail"].as_str().unwrap_or_default().contains("duplicate"), "{p}");
+    let batch = app.post_raw("/predict/batch", format!("[{text}, {duplicated}]")).await;
+    assert_eq!(batch.status, 200, "{}", batch.body);
+    let items = batch.body.as_array().expect("list");
+    assert_eq!(items[0]["status"], 200);
+    assert_eq!(items[1]["status"], 400, "{}", items[1]);
+    assert_eq!(items[1]["problem"]["field"], p["field"]);
+    assert_eq!(items[1]["problem"]["detail"], p["detail"], "the same words as alone");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn batch_limits() {
     let app = spawn_app_with(|s| s.limits.max_batch_items = 2).await;

@@ -212,6 +212,12 @@ async fn bad_air_brake_inputs_are_422_naming_the_field() {
         (pn(json!({"application": "service", "reduction_kpa": 40})), None, "braking.pneumatic.reduction_kpa", "48"),
         (pn(json!({"application": "service", "reduction_kpa": 180})), None, "braking.pneumatic.reduction_kpa", "179"),
         (pn(json!({"application": "service"})), None, "braking.pneumatic.reduction_kpa", "required"),
+        (
+            pn(json!({"application": "full_service", "reduction_kpa": 100})),
+            None,
+            "braking.pneumatic.reduction_kpa",
+            "only read with a `service`",
+        ),
         (pn(json!({"delay_s": -1})), None, "braking.pneumatic.delay_s", "0"),
         (pn(json!({"cylinder_time_constant_s": -0.5})), None, "braking.pneumatic.cylinder_time_constant_s", "0"),
         (pn(json!({"propagation_mps": 0})), None, "braking.pneumatic.propagation_mps", "between 10 and 343"),

@@ -9,6 +9,7 @@ mod connections;
 mod determinism;
 mod edges;
 mod errors;
+mod held;
 mod helpers;
 mod library;
 mod lifecycle;

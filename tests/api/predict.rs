@@ -62,6 +62,11 @@ async fn get_predict_problems_name_the_query_parameter() {
     assert_eq!(a.problem(422)["field"], "locomotives");
     let a = app.get("/predict?speed_kmh=90&mu=0.2&notch=4").await;
     assert_eq!(a.problem(422)["field"], "notch");
+    // A service application needs its reduction; no other application reads one.
+    for q in ["pneumatic=service", "pneumatic=service&reduction_kpa=30", "pneumatic=emergency&reduction_kpa=100"] {
+        let a = app.get(&format!("/predict?speed_kmh=90&mu=0.2&{q}")).await;
+        assert_eq!(a.problem(422)["field"], "reduction_kpa", "{q}");
+    }
     // Missing or mistyped parameters are malformed.
     let a = app.get("/predict?mu=0.2").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("speed_kmh"), "{}", a.body);
@@ -70,6 +75,26 @@ async fn get_predict_problems_name_the_query_parameter() {
     let a = app.get("/predict?speed_kmh=90&mu=0.2&colour=red").await;
     assert!(a.problem(400)["detail"].as_str().unwrap_or_default().contains("colour"));
     assert_eq!(app.simulations(), 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn get_predict_takes_a_service_application_with_its_reduction() {
+    let app = spawn_app().await;
+    let q = "locomotives=1&wagons=10&speed_kmh=60&mu=0.3&motor=ac&pneumatic=service&reduction_kpa=100";
+    let got = app.get(&format!("/predict?{q}")).await;
+    assert_eq!(got.status, 200, "{}", got.body);
+    let posted = app
+        .post(
+            "/predict",
+            &serde_json::json!({"consist": [{"preset": "locomotive_sd90mac", "count": 1},
+                                            {"preset": "wagon_loaded", "count": 10}],
+                                "initial_speed_kmh": 60, "adhesion": {"constant": 0.3},
+                                "braking": {"motor": "ac",
+                                            "pneumatic": {"application": "service", "reduction_kpa": 100}}}),
+        )
+        .await;
+    assert_eq!(posted.status, 200, "{}", posted.body);
+    assert_eq!(got.body["stopping_distance_m"], posted.body["stopping_distance_m"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

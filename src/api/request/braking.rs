@@ -249,6 +249,18 @@ pub enum ApplicationSpec {
     Emergency,
 }
 
+impl ApplicationSpec {
+    /// The application's name in requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            ApplicationSpec::MinimumService => "minimum_service",
+            ApplicationSpec::Service => "service",
+            ApplicationSpec::FullService => "full_service",
+            ApplicationSpec::Emergency => "emergency",
+        }
+    }
+}
+
 super::mirror_enum! {
     /// What the locomotives' own air brakes do.
     LocomotiveAirSpec => LocomotiveAir {
@@ -283,7 +295,8 @@ pub struct PneumaticSpec {
     pub dp_radio: Option<bool>,
     /// From the brake request to the application at the venting vehicles (s). Default 0.
     pub delay_s: Option<f64>,
-    /// Brake-pipe reduction of a `service` application (kPa), 48–179.
+    /// Brake-pipe reduction of a `service` application (kPa), 48–179; a 422 with any other
+    /// application.
     pub reduction_kpa: Option<f64>,
     /// Speed of the application along the brake pipe (m/s). Default 152 (service), 274
     /// (emergency).
@@ -306,11 +319,20 @@ impl PneumaticSpec {
         let f = |name: &str| format!("{PNEUMATIC}.{name}");
         let reduction = self.reduction_kpa.map(|r| bounds::REDUCTION_KPA.check(&f("reduction_kpa"), r)).transpose()?;
         let application = match self.application {
-            ApplicationSpec::MinimumService => ApplicationKind::MinimumService,
             ApplicationSpec::Service => ApplicationKind::Service {
                 reduction_kpa: reduction
                     .ok_or_else(|| err(f("reduction_kpa"), "required with a `service` application (48–179 kPa)"))?,
             },
+            // A reduction is what a `service` application is; the others have their own
+            // (minimum service, equalization, emergency), and a number that would be ignored is
+            // refused rather than silently dropped.
+            other if reduction.is_some() => {
+                return Err(err(
+                    f("reduction_kpa"),
+                    format!("only read with a `service` application, not `{}`", other.name()),
+                ))
+            }
+            ApplicationSpec::MinimumService => ApplicationKind::MinimumService,
             ApplicationSpec::FullService => ApplicationKind::FullService,
             ApplicationSpec::Emergency => ApplicationKind::Emergency,
         };

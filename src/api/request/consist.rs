@@ -4,6 +4,7 @@ use super::braking::{MotorSpec, VehicleBrakeSpec};
 use super::Limits;
 use crate::api::bounds;
 use crate::api::error::{err, num, RequestError};
+use crate::engine::text::rounded;
 use crate::engine::vehicle::{VehicleKind, VehicleParams};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -127,8 +128,8 @@ impl Preset {
             ));
         };
         let gross_t = bounds::GROSS_T.check(&field, gross_t)?;
-        let round = |kg: f64| (kg / 10.0).round() / 100.0;
-        let (tare_t, rating_t) = (round(empty.params().total_mass_kg()), round(loaded.params().total_mass_kg()));
+        let tonnes = |kg: f64| rounded(kg / 1000.0, 2);
+        let (tare_t, rating_t) = (tonnes(empty.params().total_mass_kg()), tonnes(loaded.params().total_mass_kg()));
         if !(tare_t..=rating_t).contains(&gross_t) {
             return Err(err(
                 field,

@@ -1,5 +1,7 @@
-//! Brakes (ch. 2.3.2–2.3.3, 4.2.3–4.2.4; physics.md §5): DC and AC dynamic brakes on the
-//! locomotive axles, the air brake on every axle, and the application envelope.
+//! Brakes (ch. 2.3.2–2.3.3, 4.2.3–4.2.4; physics.md §5, airbrake.md): DC and AC dynamic brakes
+//! on the locomotive axles ([`dynamic`]), the seed's air brake on every axle ([`air`]), the
+//! automatic air brake of airbrake.md with its application, brake-pipe propagation, cylinder
+//! and shoe ([`pneumatic`]), and the dynamic brake's application envelope ([`Application`]).
 
 pub mod air;
 pub mod dynamic;

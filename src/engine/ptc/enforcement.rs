@@ -17,6 +17,7 @@ use crate::engine::adhesion::Adhesion;
 use crate::engine::predict::{predict, Budget, EngineError};
 use crate::engine::prediction::NotStoppedReason;
 use crate::engine::scenario::Scenario;
+use crate::engine::text::rounded;
 use crate::engine::track::Curve;
 use crate::engine::units::mps_to_kmh;
 use rayon::prelude::*;
@@ -411,6 +412,16 @@ pub fn curve_speeds_mps(target_mps: f64, current_mps: f64, step_mps: f64) -> Vec
     v
 }
 
+/// A curve point's speed as reported (km/h): the grid speeds are whole steps in km/h, and the
+/// round trip through m/s (15 km/h → 4.1666… m/s → 14.999999999999998) is rounded off.
+fn curve_speed_kmh(speed_mps: f64) -> f64 {
+    rounded(mps_to_kmh(speed_mps), CURVE_SPEED_DECIMALS)
+}
+
+/// Decimals of a reported curve speed (km/h): far below any step a request can ask for (1 km/h),
+/// far above the last bits of a conversion.
+const CURVE_SPEED_DECIMALS: i32 = 9;
+
 /// Work an answer will take, in braking runs, for admission: a few runs to solve each curve
 /// point and the enforcement's start, and with uncertainty a few screened quantiles of it.
 pub fn planned_runs(q: &Question, speed_mps: f64, samples: Option<usize>) -> usize {
@@ -566,7 +577,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
         .map(|&speed| {
             if speed <= q.target_speed_mps {
                 let p = CurvePoint {
-                    speed_kmh: mps_to_kmh(speed),
+                    speed_kmh: curve_speed_kmh(speed),
                     braking_distance_m: Some(0.0),
                     braking_start_m: Some(q.target_distance_m),
                     iterations: 0,
@@ -586,7 +597,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
             };
             let st = solve_start(&curve_model, q, &|_| speed, k_curve, q.target_distance_m, guess, budget)?;
             let p = CurvePoint {
-                speed_kmh: mps_to_kmh(speed),
+                speed_kmh: curve_speed_kmh(speed),
                 braking_distance_m: st.start_m.and(st.braking.distance_m),
                 braking_start_m: st.start_m,
                 iterations: st.iterations,
@@ -626,8 +637,10 @@ mod tests {
     #[test]
     fn curve_speeds_run_from_target_to_current() {
         let v = curve_speeds_mps(0.0, kmh_to_mps(50.0), kmh_to_mps(20.0));
-        let kmh: Vec<f64> = v.iter().map(|x| (mps_to_kmh(*x) * 1e6).round() / 1e6).collect();
+        let kmh: Vec<f64> = v.iter().map(|x| curve_speed_kmh(*x)).collect();
         assert_eq!(kmh, vec![0.0, 20.0, 40.0, 50.0]);
+        let v = curve_speeds_mps(0.0, kmh_to_mps(20.0), kmh_to_mps(5.0));
+        assert_eq!(curve_speed_kmh(v[3]), 15.0, "not {}", mps_to_kmh(v[3]));
         assert_eq!(curve_speeds_mps(5.0, 5.0, 1.0), vec![5.0]);
     }
 

@@ -12,6 +12,10 @@ pub mod spacing;
 pub mod uncertainty;
 pub mod verdict;
 
+/// Confidence of a PTC answer when the request names none (-): the follower's quantile of
+/// `/spacing`, the braking distances of `/enforcement`, a `GET /predict` with uncertainty.
+pub const DEFAULT_CONFIDENCE: f64 = 0.95;
+
 pub use distribution::{Distribution, Histogram, Quantile};
 pub use screening::{screen, Sampled, SamplingReport, Scheme, ScreeningParams};
 pub use uncertainty::{perturb, sample_distances, Factors, Uncertainty};

@@ -3,9 +3,12 @@
 //! engine's (`engine::ptc::enforcement`); this is the HTTP shell.
 
 use crate::api::error::{err, num};
+use crate::api::request::Limits;
 use crate::api::{bounds, PredictRequest, RequestError};
 use crate::engine::ptc::enforcement::{self, Answer, Question};
 use crate::engine::units::{kmh_to_mps, mps_to_kmh};
+use crate::engine::Scenario;
+use crate::service::error::responses::{BodyProblems, CommonProblems, PoolProblems};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
 use crate::service::pool::Lane;
@@ -17,8 +20,7 @@ use utoipa::ToSchema;
 pub const DEFAULT_REACTION_TIME_S: f64 = 2.0;
 /// Default warning time (s).
 pub const DEFAULT_WARNING_TIME_S: f64 = 10.0;
-/// Default confidence (-).
-pub const DEFAULT_CONFIDENCE: f64 = 0.95;
+pub use crate::engine::ptc::DEFAULT_CONFIDENCE;
 /// Default speed step of the braking curve (km/h).
 pub const DEFAULT_CURVE_STEP_KMH: f64 = 5.0;
 
@@ -68,8 +70,48 @@ pub struct EnforcementResponse {
     pub detail: String,
 }
 
-fn prefixed(e: RequestError) -> RequestError {
-    RequestError { field: format!("train.{}", e.field), message: e.message }
+impl EnforcementRequest {
+    /// The train and the question, every number checked against its bound (`train.` fields
+    /// prefixed), the target within the gradient profile.
+    pub fn into_question(self, limits: &Limits) -> Result<(Scenario, Question), RequestError> {
+        let scenario = self.train.into_scenario_with(limits).map_err(|e| e.within("train"))?;
+        let target_distance_m = bounds::TARGET_DISTANCE_M.check("target.distance_m", self.target.distance_m)?;
+        let target_speed_kmh = bounds::TARGET_SPEED_KMH.check("target.speed_kmh", self.target.speed_kmh)?;
+        let speed_kmh = mps_to_kmh(scenario.initial_speed_mps);
+        if target_speed_kmh > speed_kmh {
+            return Err(err(
+                "target.speed_kmh",
+                format!("must be at most the current speed {} km/h, got {}", num(speed_kmh), num(target_speed_kmh)),
+            ));
+        }
+        let time = |name: &str, v: Option<f64>, d: f64| bounds::ENFORCEMENT_TIME_S.check(name, v.unwrap_or(d));
+        let q = Question {
+            target_distance_m,
+            target_speed_mps: kmh_to_mps(target_speed_kmh),
+            reaction_time_s: time("reaction_time_s", self.reaction_time_s, DEFAULT_REACTION_TIME_S)?,
+            warning_time_s: time("warning_time_s", self.warning_time_s, DEFAULT_WARNING_TIME_S)?,
+            confidence: bounds::CONFIDENCE.check("confidence", self.confidence.unwrap_or(DEFAULT_CONFIDENCE))?,
+            curve_step_mps: kmh_to_mps(
+                bounds::CURVE_STEP_KMH
+                    .check("curve_step_kmh", self.curve_step_kmh.unwrap_or(DEFAULT_CURVE_STEP_KMH))?,
+            ),
+        };
+        // The braking runs cover the track up to the target: a profile that ends before it
+        // would be extrapolated there without a word.
+        if let Some(&(last_m, _)) = scenario.track.gradient_permille.last() {
+            if last_m < target_distance_m {
+                return Err(err(
+                    "train.track.gradient_permille",
+                    format!(
+                        "must reach the target at {} m (its last row is at {} m)",
+                        num(target_distance_m),
+                        num(last_m)
+                    ),
+                ));
+            }
+        }
+        Ok((scenario, q))
+    }
 }
 
 /// Where braking must start to meet a target at a confidence, the enforcement and warning
@@ -86,56 +128,17 @@ fn prefixed(e: RequestError) -> RequestError {
     responses(
         (status = 200, description = "Distances, verdict and braking curve", body = EnforcementResponse),
         (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
-            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Out of bounds, a target behind the train, a target speed above the current speed, or a gradient profile that ends before the target; `field` names it (`train.` prefixed for the train)", body = Problem, content_type = "application/problem+json"),
-        (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
-            headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
-        (status = 504, description = "The simulations exceeded their wall-time budget", body = Problem, content_type = "application/problem+json"),
+        CommonProblems, BodyProblems, PoolProblems,
     )
 )]
 pub async fn post_enforcement(
     axum::extract::State(state): axum::extract::State<SharedState>,
     Json(req): Json<EnforcementRequest>,
 ) -> Result<axum::Json<EnforcementResponse>, ServiceError> {
-    let scenario = req.train.into_scenario_with(&state.limits).map_err(prefixed)?;
-    let target_distance_m = bounds::TARGET_DISTANCE_M.check("target.distance_m", req.target.distance_m)?;
-    let target_speed_kmh = bounds::TARGET_SPEED_KMH.check("target.speed_kmh", req.target.speed_kmh)?;
-    let speed_kmh = mps_to_kmh(scenario.initial_speed_mps);
-    if target_speed_kmh > speed_kmh {
-        return Err(err(
-            "target.speed_kmh",
-            format!("must be at most the current speed {} km/h, got {}", num(speed_kmh), num(target_speed_kmh)),
-        )
-        .into());
-    }
-    let time = |name: &str, v: Option<f64>, d: f64| bounds::ENFORCEMENT_TIME_S.check(name, v.unwrap_or(d));
-    let q = Question {
-        target_distance_m,
-        target_speed_mps: kmh_to_mps(target_speed_kmh),
-        reaction_time_s: time("reaction_time_s", req.reaction_time_s, DEFAULT_REACTION_TIME_S)?,
-        warning_time_s: time("warning_time_s", req.warning_time_s, DEFAULT_WARNING_TIME_S)?,
-        confidence: bounds::CONFIDENCE.check("confidence", req.confidence.unwrap_or(DEFAULT_CONFIDENCE))?,
-        curve_step_mps: kmh_to_mps(
-            bounds::CURVE_STEP_KMH.check("curve_step_kmh", req.curve_step_kmh.unwrap_or(DEFAULT_CURVE_STEP_KMH))?,
-        ),
-    };
-    // The braking runs cover the track up to the target: a profile that ends before it
-    // would be extrapolated there without a word.
-    if let Some(&(last_m, _)) = scenario.track.gradient_permille.last() {
-        if last_m < target_distance_m {
-            return Err(err(
-                "train.track.gradient_permille",
-                format!("must reach the target at {} m (its last row is at {} m)", num(target_distance_m), num(last_m)),
-            )
-            .into());
-        }
-    }
+    let (scenario, q) = req.into_question(&state.limits)?;
     let samples = scenario.uncertainty.as_ref().map(|u| u.samples);
+    let speed_kmh = mps_to_kmh(scenario.initial_speed_mps);
     // Its braking runs go through parallel iterators: the sampled lane, whatever their number.
     let lane = Lane::Sampled;
     let admission = state.pool.try_admit_lane(lane)?;

@@ -158,7 +158,7 @@ impl Modify for RequestExamples {
     }
 }
 
-/// The optional bearer-token scheme of the prediction and spacing routes (`auth.tokens`).
+/// The optional bearer-token scheme of the simulation routes (`auth.tokens`).
 pub struct BearerScheme;
 
 impl Modify for BearerScheme {

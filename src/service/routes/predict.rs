@@ -1,9 +1,11 @@
 //! `POST /predict` and the curl-friendly `GET /predict?...`.
 
 use crate::api::bounds;
+use crate::api::error::err;
 use crate::api::request::{AdhesionSpec, ApplicationSpec, BrakingSpec, PneumaticSpec, UncertaintySpec};
 use crate::api::request::{ConsistEntry, ControlSpec, MotorSpec, Preset};
 use crate::api::{Limits, PredictRequest, RequestError};
+use crate::service::error::responses::{BodyProblems, CommonProblems, PoolProblems};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::{Json, Query};
 use crate::service::state::{Placement, PredictionResponse, SharedState};
@@ -22,16 +24,8 @@ use utoipa::{IntoParams, ToSchema};
         (status = 200, description = "The prediction", body = PredictionResponse,
             headers(("x-cache" = String, description = "`local-hit`, `shared-hit` (from the shared Redis cache) or `miss`"))),
         (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
-            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Well-formed but physically meaningless; `field` names the offending field", body = Problem, content_type = "application/problem+json"),
-        (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
-            headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
-        (status = 504, description = "Simulation exceeded its wall-time budget", body = Problem, content_type = "application/problem+json"),
+        CommonProblems, BodyProblems, PoolProblems,
     )
 )]
 pub async fn post_predict(
@@ -74,10 +68,13 @@ pub struct PredictQuery {
     pub motor: Option<MotorSpec>,
     /// Fixed brake notch; without it the request default control applies.
     pub notch: Option<u8>,
-    /// An automatic air-brake application on every vehicle (`minimum_service`, `full_service`
-    /// or `emergency`; `service` needs a reduction, which only the POST body carries).
+    /// An automatic air-brake application on every vehicle (`minimum_service`, `service` with
+    /// `reduction_kpa`, `full_service` or `emergency`).
     #[param(inline)]
     pub pneumatic: Option<ApplicationSpec>,
+    /// Brake-pipe reduction of a `pneumatic=service` application (kPa), 48–179,
+    /// `braking.pneumatic.reduction_kpa`.
+    pub reduction_kpa: Option<f64>,
     /// Report the stopping distance at this confidence (-), in (0, 1): samples the uncertainty
     /// below (`distribution` in the answer with this one quantile). Any of the parameters below
     /// turns sampling on; `confidence` defaults to 0.95 then.
@@ -132,6 +129,14 @@ impl PredictQuery {
         let mu = bounds::MU.check("mu", self.mu)?;
         let (lo, hi) = (usize::from(*bounds::NOTCH.start()), usize::from(*bounds::NOTCH.end()));
         let notch = self.notch.map(|n| count("notch", n.into(), lo, hi).map(|_| n)).transpose()?;
+        let reduction_kpa = self.reduction_kpa.map(|r| bounds::REDUCTION_KPA.check("reduction_kpa", r)).transpose()?;
+        match (self.pneumatic, reduction_kpa) {
+            (Some(ApplicationSpec::Service), None) => {
+                return Err(err("reduction_kpa", "required with pneumatic=service (48–179 kPa)"))
+            }
+            (Some(ApplicationSpec::Service), Some(_)) | (_, None) => {}
+            (_, Some(_)) => return Err(err("reduction_kpa", "only read with pneumatic=service")),
+        }
         let sampled = self.confidence.is_some()
             || self.mu_sd.is_some()
             || self.mass_sd.is_some()
@@ -140,7 +145,8 @@ impl PredictQuery {
             || self.seed.is_some();
         let uncertainty = if sampled {
             let sd = |name: &str, v: Option<f64>| v.map(|v| bounds::RELATIVE_SD.check(name, v)).transpose();
-            let confidence = bounds::CONFIDENCE.check("confidence", self.confidence.unwrap_or(0.95))?;
+            let confidence = bounds::CONFIDENCE
+                .check("confidence", self.confidence.unwrap_or(crate::engine::ptc::DEFAULT_CONFIDENCE))?;
             if let Some(n) = self.samples {
                 count("samples", n, 1, limits.max_uncertainty_samples)?;
             }
@@ -180,7 +186,7 @@ impl PredictQuery {
                     ecp: None,
                     dp_radio: None,
                     delay_s: None,
-                    reduction_kpa: None,
+                    reduction_kpa,
                     propagation_mps: None,
                     cylinder_time_constant_s: None,
                     cylinder_kpa: None,
@@ -205,13 +211,8 @@ impl PredictQuery {
         (status = 200, description = "The prediction", body = PredictionResponse,
             headers(("x-cache" = String, description = "`local-hit`, `shared-hit` (from the shared Redis cache) or `miss`"))),
         (status = 400, description = "Missing, mistyped or unknown parameter", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
-            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
         (status = 422, description = "A parameter out of its bounds; `field` names it", body = Problem, content_type = "application/problem+json"),
-        (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
-            headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
-        (status = 504, description = "Simulation exceeded its wall-time budget", body = Problem, content_type = "application/problem+json"),
+        CommonProblems, PoolProblems,
     )
 )]
 pub async fn get_predict(

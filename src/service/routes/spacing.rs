@@ -1,11 +1,10 @@
 //! `POST /spacing`: is the gap to the train ahead (or a standing obstacle) enough?
 
-use crate::api::error::num;
 use crate::api::request::uncertainty::DEFAULT_SEED;
-use crate::api::{bounds, PredictRequest, RequestError};
-use crate::engine::ptc::distribution::{quantile, sorted};
-use crate::engine::ptc::spacing::{self as rules, CollisionProbability, Mode};
-use crate::engine::ptc::RunVerdict;
+use crate::api::{bounds, PredictRequest};
+pub use crate::engine::ptc::spacing::SpacingStatus;
+use crate::engine::ptc::spacing::{self, CollisionProbability, Mode, SpacingQuestion};
+use crate::service::error::responses::{BodyProblems, CommonProblems, PoolProblems};
 use crate::service::error::{Problem, ServiceError};
 use crate::service::extract::Json;
 use crate::service::state::{Placement, PredictionResponse, SharedState};
@@ -34,22 +33,7 @@ pub struct SpacingRequest {
     pub confidence: Option<f64>,
 }
 
-/// Default confidence of a spacing question (-).
-pub const DEFAULT_CONFIDENCE: f64 = 0.95;
-
-/// Spacing verdict.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum SpacingStatus {
-    /// Margin at least the configured share of the required spacing, and the follower's runs
-    /// stopped without a wheel sliding.
-    Clear,
-    /// Margin non-negative but below that share, or a wheel of the follower slid in a run
-    /// behind the answer (its distance is optimistic).
-    Caution,
-    /// Margin negative, or the follower does not stop.
-    Violation,
-}
+pub use crate::engine::ptc::DEFAULT_CONFIDENCE;
 
 /// The spacing answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -96,48 +80,6 @@ pub struct SpacingResponse {
     pub leader: Option<PredictionResponse>,
 }
 
-fn prefixed(prefix: &str, e: ServiceError) -> ServiceError {
-    match e {
-        ServiceError::Invalid(r) => {
-            ServiceError::Invalid(RequestError { field: format!("{prefix}.{}", r.field), message: r.message })
-        }
-        other => other,
-    }
-}
-
-/// The verdict from the two stopping distances (m).
-pub fn assess(
-    follower_stop_m: Option<f64>,
-    leader_credit_m: f64,
-    gap_m: f64,
-    safety_margin_m: f64,
-    caution_share: f64,
-) -> (Option<f64>, Option<f64>, SpacingStatus, String) {
-    let Some(stop) = follower_stop_m else {
-        return (
-            None,
-            None,
-            SpacingStatus::Violation,
-            "the follower does not stop within the simulated distance and time: no gap is enough".to_string(),
-        );
-    };
-    // A leader's credit can shorten the spacing to the safety margin, never below it.
-    let required = rules::required_spacing_m(Some(stop), leader_credit_m, safety_margin_m).unwrap_or(safety_margin_m);
-    let margin = gap_m - required;
-    let m = |x: f64| num((x * 10.0).round() / 10.0);
-    let (status, detail) = if margin < 0.0 {
-        (SpacingStatus::Violation, format!("the gap is {} m short of the required spacing", m(-margin)))
-    } else if margin < caution_share * required {
-        (
-            SpacingStatus::Caution,
-            format!("margin {} m is below {} % of the required spacing", m(margin), num(caution_share * 100.0)),
-        )
-    } else {
-        (SpacingStatus::Clear, format!("margin {} m", m(margin)))
-    };
-    (Some(required), Some(margin), status, detail)
-}
-
 /// Checks the spacing between a follower and a standing obstacle or a braking leader.
 #[utoipa::path(
     post,
@@ -148,143 +90,107 @@ pub fn assess(
     responses(
         (status = 200, description = "Required spacing, margin and verdict", body = SpacingResponse),
         (status = 400, description = "Malformed JSON, wrong type, missing or unknown field; `field` names it", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "Authentication is on (`auth.tokens`) and the request has no valid bearer token", body = Problem, content_type = "application/problem+json",
-            headers(("WWW-Authenticate" = String, description = "`Bearer`"))),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 408, description = "The body did not arrive within `server.body_timeout_s`", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "The body is not declared as JSON (`content-type: application/json`)", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Out of bounds; `field` names it (prefixed `follower.` or `leader.`)", body = Problem, content_type = "application/problem+json"),
-        (status = 500, description = "Internal error (details are logged)", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Simulation pool full", body = Problem, content_type = "application/problem+json",
-            headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
-        (status = 504, description = "Simulation exceeded its wall-time budget", body = Problem, content_type = "application/problem+json"),
+        CommonProblems, BodyProblems, PoolProblems,
     )
 )]
 pub async fn post_spacing(
     State(state): State<SharedState>,
     Json(req): Json<SpacingRequest>,
 ) -> Result<axum::Json<SpacingResponse>, ServiceError> {
-    let gap_m = bounds::GAP_M.check("gap_m", req.gap_m)?;
-    let safety_margin_m = bounds::SAFETY_MARGIN_M.check("safety_margin_m", req.safety_margin_m)?;
-    let confidence = bounds::CONFIDENCE.check("confidence", req.confidence.unwrap_or(DEFAULT_CONFIDENCE))?;
-    let mode = req.mode.unwrap_or_default();
-    let (mut follower_req, mut leader_req) = (req.follower, req.leader);
-    // The samples are needed for the quantiles and the joint draws; returned only if asked.
-    let mut keep = [false, false];
-    let mut seeds = [None, None];
-    for (i, r) in [Some(&mut follower_req), leader_req.as_mut()].into_iter().enumerate() {
-        if let Some(u) = r.and_then(|r| r.uncertainty.as_mut()) {
-            keep[i] = u.return_samples.unwrap_or(false);
-            u.return_samples = Some(true);
-            seeds[i] = Some(u.seed.unwrap_or(DEFAULT_SEED));
-        }
-    }
-    // Independent draws of the two trains: equal seeds would draw the same factors for both.
-    let mut reseeded = false;
-    if let ([Some(f), Some(l)], Some(u)) = (seeds, leader_req.as_mut().and_then(|r| r.uncertainty.as_mut())) {
-        if f == l {
-            u.seed = Some(l.wrapping_add(1));
-            reseeded = true;
-        }
-    }
-    // Sampled trains run in the pool's sampled lane, one job at a time: the two trains of one
-    // question run one after the other (side by side, the second would only wait for the
-    // first's turn). Single runs go side by side.
-    let sampled = follower_req.uncertainty.is_some() || leader_req.as_ref().is_some_and(|l| l.uncertainty.is_some());
-    let follower = async { state.predict(follower_req, Placement::Admit).await.map_err(|e| prefixed("follower", e)) };
-    let leader = async {
-        match leader_req {
-            Some(l) => state.predict(l, Placement::Admit).await.map(Some).map_err(|e| prefixed("leader", e)),
-            None => Ok(None),
-        }
+    let q = SpacingQuestion {
+        gap_m: bounds::GAP_M.check("gap_m", req.gap_m)?,
+        safety_margin_m: bounds::SAFETY_MARGIN_M.check("safety_margin_m", req.safety_margin_m)?,
+        mode: req.mode.unwrap_or_default(),
+        confidence: bounds::CONFIDENCE.check("confidence", req.confidence.unwrap_or(DEFAULT_CONFIDENCE))?,
+        caution_share: state.settings.spacing.caution_share,
     };
-    // A follower that failed ends the question: the leader is not run (sampled), or its run
-    // is dropped and so cancelled (side by side).
-    let (mut follower, mut leader) = if sampled {
-        let f = follower.await?;
-        (f, leader.await?)
-    } else {
-        tokio::try_join!(follower, leader)?
-    };
-    let samples = |p: &PredictionResponse| p.prediction.distribution.as_ref().map(|d| d.samples_m.clone());
-    let (f_samples, l_samples) = (samples(&follower), leader.as_ref().and_then(samples));
-    let at = |s: &Option<Vec<Option<f64>>>, nominal: Option<f64>, p: f64| match s {
-        Some(s) => quantile(&sorted(s), p).stopping_distance_m,
-        None => nominal,
-    };
-    let follower_stop = at(&f_samples, follower.prediction.stopping_distance_m, confidence);
-    let verdict = RunVerdict::behind(&follower.prediction, follower_stop);
-    let leader_stop = leader.as_ref().and_then(|l| at(&l_samples, l.prediction.stopping_distance_m, 1.0 - confidence));
-    // A leader that does not stop earns no credit: where it ends up is not known.
-    let credit = if leader.is_some() { rules::leader_credit_m(mode, leader_stop) } else { 0.0 };
-    let share = state.settings.spacing.caution_share;
-    let (required_spacing_m, margin_m, status, mut detail) =
-        assess(follower_stop, credit, gap_m, safety_margin_m, share);
-    let status = verdict.guard(status, SpacingStatus::Caution);
-    if let Some(c) = verdict.caveat() {
-        detail.push_str("; ");
-        detail.push_str(&c);
-    }
-    if leader.is_some() && leader_stop.is_none() && mode == Mode::Relative {
-        detail.push_str("; the leader does not stop, so it is credited with no braking distance");
-    }
-    if reseeded {
+    let pair = Pair::new(req.follower, req.leader);
+    let (mut follower, mut leader) = pair.run(&state).await?;
+    let a = spacing::assess(&q, &follower.prediction, leader.as_ref().map(|l| &l.prediction));
+    let mut detail = a.detail;
+    if pair.reseeded {
         detail.push_str("; the leader's seed was the follower's, so it was drawn with seed + 1 for independent draws");
     }
-    let collision_probability = f_samples.as_ref().map(|f| {
-        let fixed = leader.as_ref().and_then(|l| l.prediction.stopping_distance_m);
-        let l = if leader.is_some() { l_samples.clone().unwrap_or_default() } else { Vec::new() };
-        rules::collision_probability(mode, gap_m, f, &l, if leader.is_some() { fixed } else { None })
-    });
-    let sampled = f_samples.is_some() || l_samples.is_some();
-    for (p, keep) in [Some(&mut follower), leader.as_mut()].into_iter().zip(keep) {
-        if let Some(d) = p.and_then(|p| p.prediction.distribution.as_mut()) {
-            if !keep {
-                d.samples_m.clear();
-                d.samples_lockup_vehicles.clear();
-            }
+    for (p, keep) in [Some(&mut follower), leader.as_mut()].into_iter().zip(pair.keep_samples) {
+        if let Some(d) = p.and_then(|p| p.prediction.distribution.as_mut()).filter(|_| !keep) {
+            d.samples_m.clear();
+            d.samples_lockup_vehicles.clear();
         }
     }
     Ok(axum::Json(SpacingResponse {
-        required_spacing_m,
-        margin_m,
-        status,
+        required_spacing_m: a.required_spacing_m,
+        margin_m: a.margin_m,
+        status: a.status,
         detail,
-        caution_share: share,
-        mode,
-        confidence: sampled.then_some(confidence),
-        follower_stopping_distance_m: follower_stop,
-        leader_credit_m: credit,
-        stopped: verdict.stopped,
-        wheel_lockup: verdict.wheel_lockup,
-        lockup_vehicles: verdict.lockup_vehicles,
-        collision_probability,
+        caution_share: q.caution_share,
+        mode: q.mode,
+        confidence: a.sampled.then_some(q.confidence),
+        follower_stopping_distance_m: a.follower_stopping_distance_m,
+        leader_credit_m: a.leader_credit_m,
+        stopped: a.verdict.stopped,
+        wheel_lockup: a.verdict.wheel_lockup,
+        lockup_vehicles: a.verdict.lockup_vehicles,
+        collision_probability: a.collision_probability,
         follower,
         leader,
     }))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// The two trains of a spacing question, prepared to run: a sampled train returns its samples
+/// (the quantiles and the joint draws need them; they are dropped again unless it asked), and
+/// the two are drawn independently.
+struct Pair {
+    follower: PredictRequest,
+    leader: Option<PredictRequest>,
+    /// Whether each train (follower, leader) asked for its samples.
+    keep_samples: [bool; 2],
+    /// The leader's seed was the follower's and was moved to seed + 1.
+    reseeded: bool,
+}
 
-    #[test]
-    fn verdicts() {
-        let (r, m, s, _) = assess(Some(1000.0), 0.0, 2500.0, 100.0, 0.1);
-        assert_eq!((r, m, s), (Some(1100.0), Some(1400.0), SpacingStatus::Clear));
-        let (_, m, s, _) = assess(Some(1000.0), 0.0, 1150.0, 100.0, 0.1);
-        assert_eq!((m, s), (Some(50.0), SpacingStatus::Caution));
-        let (_, m, s, _) = assess(Some(1000.0), 0.0, 1000.0, 100.0, 0.1);
-        assert_eq!((m, s), (Some(-100.0), SpacingStatus::Violation));
-        let (r, _, s, _) = assess(Some(1000.0), 800.0, 400.0, 100.0, 0.1);
-        assert_eq!((r, s), (Some(300.0), SpacingStatus::Clear));
-        // A leader's credit never takes the required spacing below the safety margin.
-        let (r, _, _, _) = assess(Some(1000.0), 5000.0, 400.0, 100.0, 0.1);
-        assert_eq!(r, Some(100.0));
-        let (_, _, _, d) = assess(Some(1000.0), 0.0, 1e308, 100.0, 0.1);
-        assert!(d.len() < 40, "{d}");
-        let (r, m, s, d) = assess(None, 0.0, 1e6, 0.0, 0.1);
-        assert_eq!((r, m, s), (None, None, SpacingStatus::Violation));
-        assert!(d.contains("does not stop"));
+impl Pair {
+    fn new(mut follower: PredictRequest, mut leader: Option<PredictRequest>) -> Self {
+        let mut keep_samples = [false, false];
+        let mut seeds = [None, None];
+        for (i, r) in [Some(&mut follower), leader.as_mut()].into_iter().enumerate() {
+            if let Some(u) = r.and_then(|r| r.uncertainty.as_mut()) {
+                keep_samples[i] = u.return_samples.unwrap_or(false);
+                u.return_samples = Some(true);
+                seeds[i] = Some(u.seed.unwrap_or(DEFAULT_SEED));
+            }
+        }
+        // Equal seeds would draw the same factors for both trains.
+        let mut reseeded = false;
+        if let ([Some(f), Some(l)], Some(u)) = (seeds, leader.as_mut().and_then(|r| r.uncertainty.as_mut())) {
+            if f == l {
+                u.seed = Some(l.wrapping_add(1));
+                reseeded = true;
+            }
+        }
+        Self { follower, leader, keep_samples, reseeded }
+    }
+
+    /// Both predictions. Sampled trains run in the pool's sampled lane, one job at a time, so
+    /// the two run one after the other (side by side, the second would only wait for the
+    /// first's turn); single runs go side by side. A follower that failed ends the question:
+    /// the leader is not run (sampled), or its run is dropped and so cancelled (side by side).
+    async fn run(&self, state: &SharedState) -> Result<(PredictionResponse, Option<PredictionResponse>), ServiceError> {
+        let sampled =
+            self.follower.uncertainty.is_some() || self.leader.as_ref().is_some_and(|l| l.uncertainty.is_some());
+        let follower =
+            async { state.predict(self.follower.clone(), Placement::Admit).await.map_err(|e| e.within("follower")) };
+        let leader = async {
+            match &self.leader {
+                Some(l) => state.predict(l.clone(), Placement::Admit).await.map(Some).map_err(|e| e.within("leader")),
+                None => Ok(None),
+            }
+        };
+        if sampled {
+            let f = follower.await?;
+            Ok((f, leader.await?))
+        } else {
+            tokio::try_join!(follower, leader)
+        }
     }
 }

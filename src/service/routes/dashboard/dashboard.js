@@ -122,11 +122,41 @@
     return s;
   }
 
-  // Which optional parts the service offers, from its own OpenAPI document.
+  // A schema with its Option<T> wrapper (oneOf [null, T]) and $refs taken off.
+  function unwrap(doc, schema) {
+    let s = resolveRef(doc, schema);
+    for (const alt of (s && (s.oneOf || s.anyOf)) || []) {
+      const r = resolveRef(doc, alt);
+      if (r && r.type !== "null") s = r;
+    }
+    return s;
+  }
+
+  // The schema at "Root.a.b" of the OpenAPI document's components.
+  function schemaAt(doc, dotted) {
+    const [root, ...path] = dotted.split(".");
+    let s = unwrap(doc, { $ref: "#/components/schemas/" + root });
+    for (const key of path) s = unwrap(doc, s && s.properties ? s.properties[key] : null);
+    return s;
+  }
+
+  // The service's bounds on the inputs that carry them (data-bounds): its OpenAPI document
+  // states each once (from api::bounds), so the page restates none.
+  function applyBounds(doc) {
+    const inputs = [...$$("input[data-bounds]"), ...$("#train-template").content.querySelectorAll("input[data-bounds]")];
+    for (const input of inputs) {
+      const s = schemaAt(doc, input.dataset.bounds);
+      if (s && typeof s.minimum === "number") input.min = String(s.minimum);
+      if (s && typeof s.maximum === "number") input.max = String(s.maximum);
+    }
+  }
+
+  // Which optional parts the service offers, and its bounds, from its own OpenAPI document.
   async function detectCapabilities() {
     const answer = await call("GET", "/openapi.json");
     if (!answer.ok || !answer.data) return;
     const doc = answer.data;
+    applyBounds(doc);
     const request = resolveRef(doc, { $ref: "#/components/schemas/PredictRequest" });
     const property = request && request.properties ? request.properties.uncertainty : null;
     if (property) {
