@@ -8,6 +8,7 @@
 //! local cache: local, then Redis, then a simulation written through to both, with single
 //! flight across replicas.
 
+pub mod bounded_redis;
 pub mod shared;
 
 use super::configuration::{CacheSettings, QuantizeSettings};

@@ -443,3 +443,69 @@ async fn a_lock_is_not_released_into_a_redis_that_just_failed() {
     redis.signal("-CONT");
     redis.stop();
 }
+
+/// A "Redis" that answers every command with a 1 GiB bulk reply and streams it until the client
+/// hangs up; it counts what it managed to write. Not a redis-server: what a hostile or broken
+/// peer on that port can send whatever it is asked (GETRANGE's range ignored).
+struct HugeReplies {
+    port: u16,
+    written: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl HugeReplies {
+    fn start() -> Self {
+        use std::sync::atomic::Ordering;
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let port = listener.local_addr().expect("address").port();
+        let written = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let count = written.clone();
+        std::thread::spawn(move || {
+            for stream in listener.incoming().flatten() {
+                let count = count.clone();
+                std::thread::spawn(move || {
+                    let mut s = stream;
+                    let mut buf = [0u8; 4096];
+                    // Whatever the command, once it has arrived.
+                    if s.read(&mut buf).unwrap_or(0) == 0 {
+                        return;
+                    }
+                    if s.write_all(b"$1073741824\r\n").is_err() {
+                        return;
+                    }
+                    let chunk = vec![b'x'; 64 * 1024];
+                    while s.write_all(&chunk).is_ok() {
+                        count.fetch_add(chunk.len() as u64, Ordering::Relaxed);
+                        if count.load(Ordering::Relaxed) > 1 << 30 {
+                            return;
+                        }
+                    }
+                });
+            }
+        });
+        Self { port, written }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_peer_streaming_a_huge_reply_is_cut_off_at_its_header() {
+    let fake = HugeReplies::start();
+    let url = format!("redis://127.0.0.1:{}", fake.port);
+    let app = spawn_app_with(move |s| {
+        s.cache.redis_url = url;
+        s.cache.redis_retry_ms = 100;
+    })
+    .await;
+    // Each request answers 200 from its own simulation, fast: the reply is refused at its
+    // length header, not buffered until the timeout.
+    for speed in [50.0, 52.0, 54.0] {
+        let t0 = Instant::now();
+        assert_eq!(answers_fast(&app, speed).await, "miss");
+        assert!(t0.elapsed() < Duration::from_millis(1500), "{:?}", t0.elapsed());
+        tokio::time::sleep(Duration::from_millis(150)).await;
+    }
+    // What the peer could push before the service hung up is what the kernel's socket buffers
+    // took, not the gigabyte it announced (measured: a few MB on loopback).
+    let written = fake.written.load(std::sync::atomic::Ordering::Relaxed);
+    println!("the peer wrote {written} bytes before the service hung up");
+    assert!(written < 64 << 20, "the peer wrote {written} bytes before the service hung up");
+}

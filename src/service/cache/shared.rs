@@ -13,12 +13,12 @@
 //! and while Redis is unavailable requests skip it (one of them tries again every
 //! `cache.redis_retry_ms`). The change of state, not each failure, is logged.
 
+use super::bounded_redis::BoundedConnection;
 use super::CacheKey;
 use crate::engine::{Prediction, MODEL_VERSION};
 use crate::service::configuration::CacheSettings;
 use crate::service::telemetry::names;
 use hmac::{Hmac, Mac};
-use redis::aio::{ConnectionManager, ConnectionManagerConfig};
 use std::hash::{BuildHasher, Hasher};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -156,15 +156,19 @@ fn unhex(text: &[u8]) -> Option<Vec<u8>> {
     text.chunks(2).map(|p| Some(digit(p[0])? << 4 | digit(p[1])?)).collect()
 }
 
+/// Bytes a Redis reply may have beyond `cache.redis_max_value_kib` (the byte GETRANGE asks for
+/// past the bound, and the lengths and integers of the replies beside it).
+const REPLY_MARGIN_BYTES: usize = 1024;
+
 /// Why the shared cache could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum SharedCacheError {
     /// `cache.redis_url` is not a usable Redis URL.
     #[error("cache.redis_url: {0}")]
     Url(#[source] redis::RedisError),
-    /// The client could not be created (it needs a running tokio runtime).
-    #[error("Redis client: {0}")]
-    Client(#[source] redis::RedisError),
+    /// `cache.redis_url` names an address this client does not connect to (only TCP).
+    #[error("cache.redis_url: {0}")]
+    Address(String),
     /// Built outside a tokio runtime.
     #[error("the shared cache must be built inside a tokio runtime")]
     NoRuntime,
@@ -251,7 +255,7 @@ struct Unavailable;
 
 /// The Redis client, its timeouts and its health.
 pub struct SharedCache {
-    conn: ConnectionManager,
+    conn: BoundedConnection,
     timeout: Duration,
     lock_ms: u64,
     wait: Duration,
@@ -278,13 +282,12 @@ impl SharedCache {
         }
         let client = redis::Client::open(s.redis_url.as_str()).map_err(SharedCacheError::Url)?;
         let timeout = Duration::from_millis(s.redis_timeout_ms);
-        // One connection attempt per call: the retries are ours (`redis_retry_ms`), so no call
-        // waits through the manager's own backoff.
-        let config = ConnectionManagerConfig::new()
-            .set_connection_timeout(Some(timeout))
-            .set_response_timeout(Some(timeout))
-            .set_number_of_retries(0);
-        let conn = ConnectionManager::new_lazy_with_config(client, config).map_err(SharedCacheError::Client)?;
+        let max_value_bytes = usize::try_from(s.redis_max_value_kib.saturating_mul(1024)).unwrap_or(usize::MAX);
+        // One connection attempt per call: the retries are ours (`redis_retry_ms`). Replies are
+        // bounded as they arrive: the largest one asked for is a GETRANGE of one byte more than
+        // an entry may have; the margin covers the small replies around it.
+        let conn = BoundedConnection::new(&client, timeout, max_value_bytes.saturating_add(REPLY_MARGIN_BYTES))
+            .map_err(SharedCacheError::Address)?;
         Ok(Arc::new(Self {
             conn,
             timeout,
@@ -292,7 +295,7 @@ impl SharedCache {
             wait: Duration::from_millis(s.redis_wait_ms),
             poll: Duration::from_millis(s.redis_poll_ms),
             ttl_ms: s.ttl_s.saturating_mul(1000).max(1),
-            max_value_bytes: usize::try_from(s.redis_max_value_kib.saturating_mul(1024)).unwrap_or(usize::MAX),
+            max_value_bytes,
             mac_key: (!s.redis_hmac_key.is_empty()).then(|| s.redis_hmac_key.expose().to_vec()),
             warned: Default::default(),
             health: Health {
