@@ -48,7 +48,9 @@ spec:
             requests:
               cpu: "2"
               memory: 768Mi
-            # The default local cache bound (256 MiB) settles near 1.65 x that in resident memory.
+            # The default local cache bound (256 MiB) settles near 1.65 x that in resident memory;
+            # with answers held for slow readers (64 MiB) and two being built (about 125 MB each
+            # at most), 748 MB at worst (docs/deploy.md, "Memory").
             limits:
               memory: 768Mi
           # Not ready while draining: the Service then sends new requests elsewhere. A busy pool
