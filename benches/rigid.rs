@@ -1,4 +1,4 @@
-//! Rigid fidelity against hybrid (divan), on the train ALTRIOS was compared on (issue 26):
+//! Rigid fidelity against hybrid (divan), on the train ALTRIOS was compared on (BENCHMARKS.md):
 //! 2 ES44AC + 100 loaded covered hoppers from 80 km/h, full service, air brake only, μ 0.3.
 //!
 //! * `stop`: one stop to standstill on level track, at `hybrid` (the default for this train)
