@@ -285,7 +285,11 @@ impl Pool {
             let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job(&budget)));
             let elapsed = started.elapsed();
             // Simulations, not jobs: an enforcement or a sampled prediction runs many.
-            metrics::counter!(names::SIMULATIONS).increment(budget.runs_started() as u64);
+            for (fidelity, n) in budget.runs_by_fidelity() {
+                if n > 0 {
+                    metrics::counter!(names::SIMULATIONS, "fidelity" => fidelity.name()).increment(n as u64);
+                }
+            }
             let cancelled = budget.is_cancelled();
             let outcome = match &result {
                 Ok(Err(crate::engine::EngineError::Budget { .. })) if cancelled => "cancelled",

@@ -210,7 +210,7 @@ fn describe() {
     describe_gauge!(names::CACHE_ENTRIES, "Cached predictions");
     describe_counter!(
         names::SIMULATIONS,
-        "Simulations run (each braking run of a job: a sampled prediction or an enforcement counts every run)"
+        "Simulations run, by the fidelity that ran them (each braking run of a job: a sampled prediction or an enforcement counts every run)"
     );
     describe_counter!(names::SAMPLES, "Samples of uncertainty requests answered by a simulation job");
     describe_counter!(names::SAMPLES_SCREENED_OUT, "Samples left to the screening surrogate (not simulated)");

@@ -41,3 +41,26 @@ async fn metrics_move() {
         assert!(after.contains(name), "{name} missing");
     }
 }
+
+/// Simulations are counted by the fidelity that ran them: a 100-car train's nominal run at
+/// hybrid; its samples at rigid, with the nominal run at rigid that scales them to hybrid's
+/// distance.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn simulations_are_counted_by_fidelity() {
+    let app = spawn_app().await;
+    let (_, before) = app.get_text("/metrics").await;
+    let body = serde_json::json!({
+        "consist": [{"preset": "locomotive_es44ac", "count": 2}, {"preset": "covered_hopper_loaded", "count": 100}],
+        "initial_speed_kmh": 60, "adhesion": {"constant": 0.25},
+        "braking": {"pneumatic": {"application": "full_service"}},
+        "uncertainty": {"mass_relative_sd": 0.03, "samples": 10, "scheme": "plain"},
+    });
+    app.predict(&body).await;
+    let (_, after) = app.get_text("/metrics").await;
+    let moved = |fidelity: &str| {
+        let name = format!("ptc_brake_simulations_total{{fidelity=\"{fidelity}\"}}");
+        counter(&after, &name) - counter(&before, &name)
+    };
+    assert_eq!(moved("hybrid"), 1.0, "the nominal run: {after}");
+    assert_eq!(moved("rigid"), 11.0, "the ten plain samples and their calibration run");
+}

@@ -36,7 +36,8 @@ pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
 pub struct Budget {
     /// Give up with [`EngineError::Budget`] after this instant.
     pub deadline: Option<Instant>,
-    runs: Arc<AtomicUsize>,
+    /// Simulations started, by the fidelity that ran them ([`Budget::FIDELITIES`]'s order).
+    runs: Arc<[AtomicUsize; 4]>,
     cancelled: Arc<AtomicBool>,
 }
 
@@ -49,9 +50,22 @@ impl Budget {
     pub fn from_now(d: Duration) -> Self {
         Self { deadline: Some(Instant::now() + d), ..Self::default() }
     }
+    /// The fidelities a run can have once `auto` is resolved, in the order they are counted.
+    pub const FIDELITIES: [Fidelity; 4] = [Fidelity::Full, Fidelity::Hybrid, Fidelity::Reduced, Fidelity::Rigid];
+
     /// Simulations started under this budget.
     pub fn runs_started(&self) -> usize {
-        self.runs.load(Ordering::Relaxed)
+        self.runs.iter().map(|r| r.load(Ordering::Relaxed)).sum()
+    }
+
+    /// Simulations started under this budget at each fidelity.
+    pub fn runs_by_fidelity(&self) -> [(Fidelity, usize); 4] {
+        std::array::from_fn(|i| (Self::FIDELITIES[i], self.runs[i].load(Ordering::Relaxed)))
+    }
+
+    fn count_run(&self, fidelity: Fidelity) {
+        let i = Self::FIDELITIES.iter().position(|f| *f == fidelity).unwrap_or(0);
+        self.runs[i].fetch_add(1, Ordering::Relaxed);
     }
     /// Gives up every run under this budget (and its clones) at its next deadline check, as
     /// if the deadline had passed.
@@ -139,7 +153,7 @@ pub fn predict_on(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Resu
 }
 
 fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Prediction, EngineError> {
-    budget.runs.fetch_add(1, Ordering::Relaxed);
+    budget.count_run(s.fidelity());
     let started = Instant::now();
     let y0 = model.initial_state();
     let n = y0.len();
