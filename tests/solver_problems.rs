@@ -244,8 +244,7 @@ fn the_implicit_method_converges_with_its_published_order() {
         ("riccati", &Riccati as &dyn System, vec![0.5], riccati_exact, 0.05),
         ("oscillator", &osc as &dyn System, osc.y0.clone(), osc_exact, 0.01),
     ] {
-        let errors: Vec<f64> =
-            (0..3).map(|k| fixed_step_error(sys, &y0, exact, integrate, h / 2f64.powi(k))).collect();
+        let errors: Vec<f64> = (0..3).map(|k| fixed_step_error(sys, &y0, exact, integrate, h / 2f64.powi(k))).collect();
         let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
         println!("{name} on {problem}: errors {errors:?}, observed orders {orders:.2?}");
         for p in orders {

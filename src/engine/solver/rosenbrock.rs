@@ -308,8 +308,7 @@ impl Resample for Resampler<'_, '_> {
         let mut uncounted = Stats::default();
         let h = t - self.t0;
         let at = StepStart { t: self.t0, y: self.y0, f0: self.f0, h, landing: false };
-        let stepped =
-            h > 0.0 && self.method.step(self.stages, &at, out, self.f_end, None, &mut uncounted).is_ok();
+        let stepped = h > 0.0 && self.method.step(self.stages, &at, out, self.f_end, None, &mut uncounted).is_ok();
         if !stepped || !out.iter().all(|v| v.is_finite()) {
             // A factorization that fails on the shorter step (it has not been seen to) falls
             // back to the cubic interpolant rather than failing the run over a sample.
