@@ -10,6 +10,7 @@ use super::disturbance::Disturbance;
 use super::ptc::Uncertainty;
 use super::resistance::ResistanceForm;
 use super::track::Track;
+use super::units::kmh_to_mps;
 use super::vehicle::VehicleParams;
 
 /// Standard gravity (m/s²).
@@ -113,12 +114,6 @@ pub enum SolverKind {
     /// Adaptive explicit Runge–Kutta (Dormand–Prince 5(4)) with steps capped at 1 ms: the
     /// independent cross-check and benchmark baseline.
     ExplicitReference,
-    /// RODAS4, the order-4(3) Rosenbrock method on the same factorization: for benchmarks and
-    /// comparisons in the engine only (not offered by the API; see BENCHMARKS.md).
-    Rodas4,
-    /// The default implicit method with the 2 s largest step it had before the step followed
-    /// the track (`predict::largest_step_s`): the before of the engine benchmarks only.
-    PreviousImplicit,
 }
 
 /// Numerical and modelling options.
@@ -261,7 +256,7 @@ impl Scenario {
     pub fn seed_notch(vehicles: Vec<VehicleParams>, speed_kmh: f64, mu: f64, notch: u8) -> Self {
         Self {
             vehicles,
-            initial_speed_mps: speed_kmh / 3.6,
+            initial_speed_mps: kmh_to_mps(speed_kmh),
             adhesion: Adhesion::Constant(mu),
             braking: Braking {
                 motor: MotorKind::Dc,

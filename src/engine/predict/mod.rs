@@ -9,8 +9,8 @@ use super::model::rigid::RigidModel;
 use super::model::{Observation, TrainModel};
 use super::prediction::{NotStoppedReason, Prediction};
 use super::scenario::{Fidelity, Scenario, SolverKind};
-use super::solver::rosenbrock::Scheme;
 use super::solver::{explicit, rosenbrock, Deadline, Flow, Settings, SolveError, Stats, StepView};
+use super::units::KMH_PER_MPS;
 use observer::Observer;
 use record::Recorder;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -26,7 +26,7 @@ pub const LOCKUP_DWELL_S: f64 = 0.25;
 /// Creep statistics (peaks, creepage, time at the limit, lock-up) are taken while the axle
 /// moves faster than this (m/s, 0.5 km/h). Slower, the train is coming to rest: a wheel held
 /// by its brake stops turning a moment before the suspension has settled, which is no slide.
-pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
+pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / KMH_PER_MPS;
 
 /// Wall-time allowance for the simulations of one request, and a count of the simulations it
 /// started (for a 504 that names the work done, and for metrics). Clones share the count and
@@ -95,14 +95,14 @@ pub enum EngineError {
     },
     /// The integrator failed; a model or numerics defect, not the caller's.
     #[error("integration failed: {0}")]
-    Solver(String),
+    Solver(SolveError),
 }
 
 impl From<SolveError> for EngineError {
     fn from(e: SolveError) -> Self {
         match e {
             SolveError::Budget { steps, t_s } => EngineError::Budget { steps, simulated_s: t_s },
-            other => EngineError::Solver(other.to_string()),
+            other => EngineError::Solver(other),
         }
     }
 }
@@ -186,7 +186,14 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     Ok(rec.into_prediction(s, model.measurement(), stats, method, n, wall_ms))
 }
 
-/// The implicit methods' largest step (s): 10 s, or less where the track or the adhesion
+/// The mean speed past which a run counts as a runaway (m/s): half as fast again as the start
+/// (at least 1 m/s) plus 5 m/s. Also the fastest the largest step allows for
+/// ([`largest_step_s`]).
+pub(crate) fn runaway_speed_mps(s: &Scenario) -> f64 {
+    s.initial_speed_mps.max(1.0) * 1.5 + 5.0
+}
+
+/// The implicit method's largest step (s): 10 s, or less where the track or the adhesion
 /// changes along the way, so that no step carries the train over more than half of the
 /// shortest row spacing or curve (at the highest speed before the run counts as a runaway), and
 /// never less than the 2 s of before. A step is otherwise limited by its error estimate
@@ -209,8 +216,7 @@ pub(crate) fn largest_step_s(s: &Scenario) -> f64 {
     if let super::adhesion::Adhesion::ByDistance(t) = &s.adhesion {
         shortest_m = shortest_m.min(spacing(&mut t.rows.iter().map(|r| r.0)));
     }
-    let fastest_mps = s.initial_speed_mps.max(1.0) * 1.5 + 5.0;
-    (0.5 * shortest_m.max(0.0) / fastest_mps).clamp(2.0, 10.0)
+    (0.5 * shortest_m.max(0.0) / runaway_speed_mps(s)).clamp(2.0, 10.0)
 }
 
 /// Runs the scenario's integrator with the observer; returns its statistics and name.
@@ -231,14 +237,7 @@ fn integrate(
     Ok(match s.model.solver {
         SolverKind::Implicit => (
             rosenbrock::integrate(model, 0.0, y0, &settings(largest_step_s(s), 2_000_000), observer)?,
-            Scheme::Ros23.name(),
-        ),
-        SolverKind::PreviousImplicit => {
-            (rosenbrock::integrate(model, 0.0, y0, &settings(2.0, 2_000_000), observer)?, Scheme::Ros23.name())
-        }
-        SolverKind::Rodas4 => (
-            rosenbrock::integrate_rodas4(model, 0.0, y0, &settings(largest_step_s(s), 2_000_000), observer)?,
-            Scheme::Rodas4.name(),
+            rosenbrock::NAME,
         ),
         SolverKind::ExplicitReference => {
             (explicit::integrate(model, 0.0, y0, &settings(1e-3, 200_000_000), observer)?, "dopri5")
