@@ -13,6 +13,7 @@ use super::runner::{scenario, Mode};
 use crate::engine::prediction::Prediction;
 use crate::engine::ptc::enforcement::{assess, Answer, Question};
 use crate::engine::ptc::Distribution;
+use crate::engine::units::KMH_PER_MPS;
 use crate::engine::{predict, Budget, Scenario};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -72,7 +73,7 @@ fn question() -> Question {
         reaction_time_s: REACTION_S,
         warning_time_s: WARNING_S,
         confidence: CONFIDENCE,
-        curve_step_mps: CURVE_STEP_KMH / 3.6,
+        curve_step_mps: CURVE_STEP_KMH / KMH_PER_MPS,
     }
 }
 

@@ -196,9 +196,10 @@ pub(crate) fn runaway_speed_mps(s: &Scenario) -> f64 {
 /// The implicit method's largest step (s): 10 s, or less where the track or the adhesion
 /// changes along the way, so that no step carries the train over more than half of the
 /// shortest row spacing or curve (at the highest speed before the run counts as a runaway), and
-/// never less than the 2 s of before. A step is otherwise limited by its error estimate
-/// alone, which can step over a feature none of its stages lands in; the long stretches at
-/// constant input (most of a long train's stop) took 2 s steps for that reason only.
+/// never less than 2 s, a step short beside any braking stop's length. A step is otherwise
+/// limited by its error estimate alone, which can step over a feature none of its stages lands
+/// in; on long stretches at constant input (most of a long train's stop) a fixed 2 s cap would
+/// be the only limit.
 pub(crate) fn largest_step_s(s: &Scenario) -> f64 {
     let spacing = |xs: &mut dyn Iterator<Item = f64>| {
         let xs: Vec<f64> = xs.collect();

@@ -27,9 +27,9 @@ const POS_BIT: u32 = 1 << 31;
 ///
 /// Everything that depends only on the Jacobian's pattern is laid out once here, so that a
 /// step's assembly, factorization and solves run over compact precomputed index arrays. Each
-/// stored value is still computed by the same operations in the same order as before
-/// (the triplets subtracted in recorded order from a cleared matrix with a unit diagonal),
-/// so the results are bit-for-bit those of that scheme.
+/// stored value is computed by the same operations in the same order as a plain assembly would
+/// (the triplets subtracted in recorded order from a cleared matrix with a unit diagonal), so
+/// the layout changes the cost, never a bit of the result (tests/solver_bits.rs).
 struct Work {
     lu: SparseLu,
     /// For each stored entry of S: its value before the Jacobian's terms (1 on the diagonal).
