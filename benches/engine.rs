@@ -13,9 +13,8 @@
 //!   distance profile (case `ch5.4.2-ac`); `mrac_four_car_ac_ideal` the same with the ideal
 //!   measurement as the baseline; the estimated measurement in the statistics only.
 //!
-//! * `previous/…`: the three-car, full- and reduced-fidelity and 4-car MRAC scenarios as the
-//!   implicit method ran them before this version (`SolverKind::PreviousImplicit`: steps of
-//!   at most 2 s), the before of the same run; `rodas4/…` some of them with RODAS4.
+//! Only what the product runs is benchmarked: the befores of earlier versions (RODAS4, the
+//! implicit method's 2 s steps) are in BENCHMARKS.md with the commits they ran on.
 //!
 //! Before the timings, `main` prints each scenario's solver statistics (steps, LU
 //! factorizations, states) from one run, so BENCHMARKS.md can put work beside time.
@@ -149,64 +148,6 @@ fn airbrake_dp_150(b: Bencher, fidelity: &str) {
     b.bench(|| run(&s));
 }
 
-/// The scenario as the implicit method ran it before: at most 2 s per step.
-fn ros23(mut s: Scenario) -> Scenario {
-    s.model.solver = SolverKind::PreviousImplicit;
-    s
-}
-
-/// The scenario with RODAS4.
-fn rodas4(mut s: Scenario) -> Scenario {
-    s.model.solver = SolverKind::Rodas4;
-    s
-}
-
-/// RODAS4 on the long train and the MRAC profile (it takes fewer steps, but more time).
-mod rodas4 {
-    use super::*;
-
-    #[divan::bench(args = [150], sample_count = 5, sample_size = 1)]
-    fn full_fidelity(b: Bencher, vehicles: usize) {
-        let s = rodas4(train(vehicles, Fidelity::Full));
-        b.bench(|| run(&s));
-    }
-
-    #[divan::bench(args = ["ch5.4.2_distance_profile"], sample_count = 5, sample_size = 1)]
-    fn mrac_four_car_ac(b: Bencher, profile: &str) {
-        let s = rodas4(mrac_four_car(profile));
-        b.bench(|| run(&s));
-    }
-}
-
-/// The before of the rows above, in the same run.
-mod previous {
-    use super::*;
-
-    #[divan::bench(name = "three_car_implicit", sample_count = 30, sample_size = 1)]
-    fn three_car_implicit(b: Bencher) {
-        let s = three_car(SolverKind::PreviousImplicit);
-        b.bench(|| run(&s));
-    }
-
-    #[divan::bench(args = [4, 30, 150], sample_count = 10, sample_size = 1)]
-    fn full_fidelity(b: Bencher, vehicles: usize) {
-        let s = ros23(train(vehicles, Fidelity::Full));
-        b.bench(|| run(&s));
-    }
-
-    #[divan::bench(args = [150], sample_count = 10, sample_size = 1)]
-    fn reduced_fidelity(b: Bencher, vehicles: usize) {
-        let s = ros23(train(vehicles, Fidelity::Reduced));
-        b.bench(|| run(&s));
-    }
-
-    #[divan::bench(args = ["constant_mu_0.2", "ch5.4.2_distance_profile"], sample_count = 10, sample_size = 1)]
-    fn mrac_four_car_ac(b: Bencher, profile: &str) {
-        let s = ros23(mrac_four_car(profile));
-        b.bench(|| run(&s));
-    }
-}
-
 /// One run of each scenario, its solver statistics printed as a Markdown table: all of them
 /// for `PTC_BENCH_STATS=1`, else those whose name contains one of the comma-separated words
 /// (`PTC_BENCH_STATS=full,mrac_four_car_ac` leaves out the explicit reference and the
@@ -215,19 +156,6 @@ fn print_solver_statistics(select: &str) {
     let scenarios: Vec<(String, Scenario)> = vec![
         ("three_car_implicit".into(), three_car(SolverKind::Implicit)),
         ("three_car_explicit_reference".into(), three_car(SolverKind::ExplicitReference)),
-        ("previous three_car_implicit".into(), three_car(SolverKind::PreviousImplicit)),
-        ("previous full_fidelity 4".into(), ros23(train(4, Fidelity::Full))),
-        ("previous full_fidelity 30".into(), ros23(train(30, Fidelity::Full))),
-        ("previous full_fidelity 150".into(), ros23(train(150, Fidelity::Full))),
-        ("previous reduced_fidelity 150".into(), ros23(train(150, Fidelity::Reduced))),
-        ("previous mrac_four_car_ac constant_mu_0.2".into(), ros23(mrac_four_car("constant_mu_0.2"))),
-        ("previous mrac_four_car_ac ch5.4.2_distance_profile".into(), ros23(mrac_four_car("ch5.4.2_distance_profile"))),
-        ("rodas4 three_car_implicit".into(), three_car(SolverKind::Rodas4)),
-        ("rodas4 full_fidelity 4".into(), rodas4(train(4, Fidelity::Full))),
-        ("rodas4 full_fidelity 150".into(), rodas4(train(150, Fidelity::Full))),
-        ("rodas4 reduced_fidelity 150".into(), rodas4(train(150, Fidelity::Reduced))),
-        ("rodas4 mrac_four_car_ac constant_mu_0.2".into(), rodas4(mrac_four_car("constant_mu_0.2"))),
-        ("rodas4 mrac_four_car_ac ch5.4.2_distance_profile".into(), rodas4(mrac_four_car("ch5.4.2_distance_profile"))),
         ("full_fidelity 4".into(), train(4, Fidelity::Full)),
         ("full_fidelity 30".into(), train(30, Fidelity::Full)),
         ("full_fidelity 150".into(), train(150, Fidelity::Full)),

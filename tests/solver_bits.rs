@@ -1,7 +1,9 @@
 //! The integrators' answers to the last bit: the per-step cost work of issue 12 (compressed
 //! assembly, in-place factorization, the Schur right-hand side by rows) was required to leave
-//! every prediction bit-identical, and this pins that for the three implicit methods on
-//! cases that exercise notch, MRAC, a μ profile, eight vehicles and a 30-vehicle train.
+//! every prediction bit-identical, and this pins that for the implicit method the product runs
+//! on cases that exercise notch, MRAC, a μ profile, eight vehicles and a 30-vehicle train.
+//! (The benchmark-only RODAS4 and 2 s-step variants were pinned here too until issue 29 took
+//! them out of the engine; their entries left the file with them, the others unchanged.)
 //!
 //! `tests/data/solver-bits.json` holds the values as serde writes them (the shortest decimal
 //! that reads back to the same f64, so equality of the text is equality of the bits). It was
@@ -19,8 +21,7 @@ use serde_json::{json, Value};
 const SEED_CASES: [&str; 5] =
     ["ch4.5.1-loaded", "ch4.5.6-eight-cars", "ch5.4.2-ac", "ch5.4.1-dc", "ch4.5.5-mu0.2-notch3"];
 
-const METHODS: [(&str, SolverKind); 3] =
-    [("implicit", SolverKind::Implicit), ("rodas4", SolverKind::Rodas4), ("previous", SolverKind::PreviousImplicit)];
+const METHODS: [(&str, SolverKind); 1] = [("implicit", SolverKind::Implicit)];
 
 /// 1 locomotive + 29 loaded wagons, 54 km/h, μ 0.4, DC notch 2, full fidelity (the bench's
 /// 30-vehicle train).
@@ -47,7 +48,7 @@ fn answer(s: &Scenario) -> Value {
 }
 
 #[test]
-fn implicit_methods_give_the_recorded_answers_to_the_bit() {
+fn the_implicit_method_gives_the_recorded_answers_to_the_bit() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/solver-bits.json");
     let mut now = serde_json::Map::new();
     let mut scenarios: Vec<(String, Scenario)> =

@@ -229,33 +229,26 @@ fn fixed_step_error(sys: &dyn System, y0: &[f64], exact: f64, integrate: Integra
 }
 
 #[test]
-fn each_method_converges_with_its_published_order() {
+fn the_implicit_method_converges_with_its_published_order() {
     // The observed order log2(e(h)/e(h/2)) on the nonlinear Riccati problem and, through the
     // split form with a position, on the oscillator: a wrong coefficient in a tableau drops it
-    // to 1 or below. At least the published order is required; RODAS4 shows 5.0 on the scalar
-    // Riccati problem (measured 5.04, 4.99), whose error expansion does not separate all the
-    // order conditions a system does.
+    // to 1 or below. At least the published order is required.
     let riccati_exact = 1.0 / (2.0 - 3.0f64.sin());
     // The oscillator's own absolute tolerance would reject steps near its zero crossings.
     let osc = Linear { atol: 1e6, ..oscillator() };
     let osc_exact = (osc.exact)(3.0)[1];
     // The steps are large enough for the truncation error to stand well above the rounding
     // of the forward-difference ∂f/∂t (about 1e-7 of the rate per step).
-    for (name, integrate, order, scale) in [
-        ("rosenbrock23", rosenbrock::integrate as Integrator, 2.0, 1.0),
-        ("rodas4", rosenbrock::integrate_rodas4, 4.0, 4.0),
+    let (name, integrate, order) = ("rosenbrock23", rosenbrock::integrate as Integrator, 2.0);
+    for (problem, sys, y0, exact, h) in [
+        ("riccati", &Riccati as &dyn System, vec![0.5], riccati_exact, 0.05),
+        ("oscillator", &osc as &dyn System, osc.y0.clone(), osc_exact, 0.01),
     ] {
-        for (problem, sys, y0, exact, h) in [
-            ("riccati", &Riccati as &dyn System, vec![0.5], riccati_exact, 0.05 * scale),
-            ("oscillator", &osc as &dyn System, osc.y0.clone(), osc_exact, 0.01 * scale),
-        ] {
-            let errors: Vec<f64> =
-                (0..3).map(|k| fixed_step_error(sys, &y0, exact, integrate, h / 2f64.powi(k))).collect();
-            let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
-            println!("{name} on {problem}: errors {errors:?}, observed orders {orders:.2?}");
-            for p in orders {
-                assert!(p > order - 0.35, "{name} on {problem}: observed order {p:.2}, published {order}");
-            }
+        let errors: Vec<f64> = (0..3).map(|k| fixed_step_error(sys, &y0, exact, integrate, h / 2f64.powi(k))).collect();
+        let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        println!("{name} on {problem}: errors {errors:?}, observed orders {orders:.2?}");
+        for p in orders {
+            assert!(p > order - 0.35, "{name} on {problem}: observed order {p:.2}, published {order}");
         }
     }
 }

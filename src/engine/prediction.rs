@@ -42,8 +42,7 @@ pub struct SolverReport {
     /// The vehicle model that ran: `full`, `hybrid` or `reduced` (`model.fidelity`, with
     /// `auto` resolved by the train's length).
     pub fidelity: String,
-    /// `rosenbrock23` (implicit, default) or `dopri5` (explicit reference); `rodas4` in
-    /// engine benchmarks only.
+    /// `rosenbrock23` (implicit, default) or `dopri5` (explicit reference).
     pub method: String,
     /// Relative tolerance used.
     pub rtol: f64,

@@ -113,12 +113,6 @@ pub enum SolverKind {
     /// Adaptive explicit Runge–Kutta (Dormand–Prince 5(4)) with steps capped at 1 ms: the
     /// independent cross-check and benchmark baseline.
     ExplicitReference,
-    /// RODAS4, the order-4(3) Rosenbrock method on the same factorization: for benchmarks and
-    /// comparisons in the engine only (not offered by the API; see BENCHMARKS.md).
-    Rodas4,
-    /// The default implicit method with the 2 s largest step it had before the step followed
-    /// the track (`predict::largest_step_s`): the before of the engine benchmarks only.
-    PreviousImplicit,
 }
 
 /// Numerical and modelling options.

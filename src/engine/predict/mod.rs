@@ -9,7 +9,6 @@ use super::model::rigid::RigidModel;
 use super::model::{Observation, TrainModel};
 use super::prediction::{NotStoppedReason, Prediction};
 use super::scenario::{Fidelity, Scenario, SolverKind};
-use super::solver::rosenbrock::Scheme;
 use super::solver::{explicit, rosenbrock, Deadline, Flow, Settings, SolveError, Stats, StepView};
 use observer::Observer;
 use record::Recorder;
@@ -81,14 +80,14 @@ pub enum EngineError {
     },
     /// The integrator failed; a model or numerics defect, not the caller's.
     #[error("integration failed: {0}")]
-    Solver(String),
+    Solver(SolveError),
 }
 
 impl From<SolveError> for EngineError {
     fn from(e: SolveError) -> Self {
         match e {
             SolveError::Budget { steps, t_s } => EngineError::Budget { steps, simulated_s: t_s },
-            other => EngineError::Solver(other.to_string()),
+            other => EngineError::Solver(other),
         }
     }
 }
@@ -172,7 +171,7 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     Ok(rec.into_prediction(s, model.measurement(), stats, method, n, wall_ms))
 }
 
-/// The implicit methods' largest step (s): 10 s, or less where the track or the adhesion
+/// The implicit method's largest step (s): 10 s, or less where the track or the adhesion
 /// changes along the way, so that no step carries the train over more than half of the
 /// shortest row spacing or curve (at the highest speed before the run counts as a runaway), and
 /// never less than the 2 s of before. A step is otherwise limited by its error estimate
@@ -217,14 +216,7 @@ fn integrate(
     Ok(match s.model.solver {
         SolverKind::Implicit => (
             rosenbrock::integrate(model, 0.0, y0, &settings(largest_step_s(s), 2_000_000), observer)?,
-            Scheme::Ros23.name(),
-        ),
-        SolverKind::PreviousImplicit => {
-            (rosenbrock::integrate(model, 0.0, y0, &settings(2.0, 2_000_000), observer)?, Scheme::Ros23.name())
-        }
-        SolverKind::Rodas4 => (
-            rosenbrock::integrate_rodas4(model, 0.0, y0, &settings(largest_step_s(s), 2_000_000), observer)?,
-            Scheme::Rodas4.name(),
+            rosenbrock::NAME,
         ),
         SolverKind::ExplicitReference => {
             (explicit::integrate(model, 0.0, y0, &settings(1e-3, 200_000_000), observer)?, "dopri5")

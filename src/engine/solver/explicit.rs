@@ -2,7 +2,10 @@
 //! integrator that shares nothing with the implicit one but the equations, kept to
 //! cross-check it and as the benchmark baseline.
 
-use super::{error_norm, sorted_breakpoints, Flow, Resample, Settings, SolveError, Stats, StepView, System};
+use super::step_control::{
+    left_of_end, StepControl, BREAKPOINT_PASSED_S, FIRST_STEP_DOPRI5_S, LANDING_DOPRI5_S, UNDERFLOW_DOPRI5,
+};
+use super::{error_norm, sorted_breakpoints, Failure, Flow, Resample, Settings, SolveError, Stats, StepView, System};
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [
@@ -18,19 +21,20 @@ const A: [[f64; 6]; 7] = [
 const E: [f64; 7] =
     [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
 
-/// The six stages after `k[0] = f(t, y)`: the new state into `ynew`, its rate into `k[6]`
-/// (the left limit when `landing` on a breakpoint).
-#[allow(clippy::too_many_arguments)]
-fn stages(
-    sys: &dyn System,
-    k: &mut [Vec<f64>],
+/// Where a step starts and how long it is.
+#[derive(Clone, Copy)]
+struct StepStart<'a> {
     t: f64,
-    y: &[f64],
+    y: &'a [f64],
     h: f64,
+    /// Whether t + h is a breakpoint: the last stages are evaluated on its left side.
     landing: bool,
-    ytmp: &mut [f64],
-    ynew: &mut [f64],
-) {
+}
+
+/// The six stages after `k[0] = f(t, y)`: the new state into `ynew`, its rate into `k[6]`
+/// (the left limit when landing on a breakpoint).
+fn stages(sys: &dyn System, k: &mut [Vec<f64>], at: StepStart, ytmp: &mut [f64], ynew: &mut [f64]) {
+    let StepStart { t, y, h, landing } = at;
     for s in 1..7 {
         for i in 0..y.len() {
             let mut acc = y[i];
@@ -39,7 +43,7 @@ fn stages(
             }
             ytmp[i] = acc;
         }
-        let ts = if landing && s >= 5 { t + h - 1e-9 * h } else { t + C[s] * h };
+        let ts = if landing && s >= 5 { left_of_end(t, h) } else { t + C[s] * h };
         let (_, tail) = k.split_at_mut(s);
         sys.rhs(ts, ytmp, &mut tail[0]);
         if s == 6 {
@@ -71,7 +75,8 @@ impl Resample for Resampler<'_> {
             *self.k = (0..7).map(|_| vec![0.0; self.y0.len()]).collect();
         }
         self.k[0].copy_from_slice(self.f0);
-        stages(self.sys, self.k, self.t0, self.y0, t - self.t0, false, self.ytmp, out);
+        let at = StepStart { t: self.t0, y: self.y0, h: t - self.t0, landing: false };
+        stages(self.sys, self.k, at, self.ytmp, out);
     }
 }
 
@@ -98,7 +103,7 @@ pub fn integrate(
     let mut t = t0;
     sys.rhs(t, &y, &mut k[0]);
     stats.rhs_evals += 1;
-    let mut h = settings.h_max.min(1e-4);
+    let mut h = settings.h_max.min(FIRST_STEP_DOPRI5_S);
     loop {
         if t >= settings.t_end {
             return Ok(stats);
@@ -113,19 +118,19 @@ pub fn integrate(
                 return Err(SolveError::Budget { steps: stats.steps, t_s: t });
             }
         }
-        while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
+        while next_break < breaks.len() && breaks[next_break] <= t + BREAKPOINT_PASSED_S {
             next_break += 1;
         }
         h = h.min(settings.h_max).min(settings.t_end - t);
         let mut landing = false;
-        if next_break < breaks.len() && t + h >= breaks[next_break] - 1e-12 {
+        if next_break < breaks.len() && t + h >= breaks[next_break] - LANDING_DOPRI5_S {
             h = breaks[next_break] - t;
             landing = true;
         }
-        if h < 1e-14 * t.abs().max(1.0) {
-            return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
+        if h < UNDERFLOW_DOPRI5 * t.abs().max(1.0) {
+            return Err(SolveError::Failed { t_s: t, reason: Failure::Underflow { h } });
         }
-        stages(sys, &mut k, t, &y, h, landing, &mut ytmp, &mut ynew);
+        stages(sys, &mut k, StepStart { t, y: &y, h, landing }, &mut ytmp, &mut ynew);
         stats.rhs_evals += 6;
         for i in 0..n {
             let mut e = 0.0;
@@ -172,12 +177,10 @@ pub fn integrate(
             if flow == Flow::Stop {
                 return Ok(stats);
             }
-            let fac = if en == 0.0 { 5.0 } else { (0.9 * en.powf(-0.2)).clamp(0.2, 5.0) };
-            h *= fac;
+            h *= StepControl::DOPRI5.after_accept(en);
         } else {
             stats.rejected_steps += 1;
-            let fac = if en.is_finite() { (0.9 * en.powf(-0.2)).clamp(0.1, 0.5) } else { 0.1 };
-            h *= fac;
+            h *= StepControl::DOPRI5.after_reject(en);
         }
     }
 }

@@ -9,6 +9,7 @@
 pub mod explicit;
 pub mod rosenbrock;
 pub mod sparse_lu;
+pub(crate) mod step_control;
 
 use std::time::Instant;
 
@@ -230,7 +231,7 @@ pub enum SolveError {
         /// Simulated time reached (s).
         t_s: f64,
         /// What went wrong.
-        reason: String,
+        reason: Failure,
     },
     /// Too many steps.
     #[error("step limit of {limit} reached at t = {t_s:.3} s")]
@@ -240,6 +241,20 @@ pub enum SolveError {
         /// Simulated time reached (s).
         t_s: f64,
     },
+}
+
+/// What made an integration fail at a time ([`SolveError::Failed`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Failure {
+    /// The step size fell below what the time's rounding resolves.
+    #[error("step size {h:e} underflow")]
+    Underflow {
+        /// The step size (s).
+        h: f64,
+    },
+    /// The implicit method's factorization met a zero or non-finite pivot.
+    #[error(transparent)]
+    Factorization(#[from] sparse_lu::PivotError),
 }
 
 /// Integration settings shared by both methods.

@@ -1,82 +1,23 @@
-//! Linearly implicit Rosenbrock methods on the Schur-reduced sparse LU, one Jacobian and one
-//! LU per step:
-//!
-//! * [`Scheme::Ros23`] (the default): Shampine & Reichelt's pair (the MATLAB `ode23s`):
-//!   order 2 with an order-3 error estimate, L-stable, three solves, the last stage's rate
-//!   reused as the next step's first (FSAL).
-//! * [`Scheme::Rodas4`]: Hairer & Wanner's RODAS4, order 4 with an embedded order-3
-//!   estimate, six stages, L-stable and stiffly accurate (Solving Ordinary Differential
-//!   Equations II, 2nd ed., §IV.7, the coefficients of their code `rodas.f`). On the train
-//!   models it takes fewer steps but more work in all (BENCHMARKS.md): their steps are set
-//!   by transients and switches more than by the smooth stretches a higher order shortens.
+//! The linearly implicit Rosenbrock pair of Shampine & Reichelt (the MATLAB `ode23s`) on the
+//! Schur-reduced sparse LU, one Jacobian and one LU per step: order 2 with an order-3 error
+//! estimate, L-stable, three solves, the last stage's rate reused as the next step's first
+//! (FSAL). (RODAS4, measured against it on the train models, took fewer steps but more work;
+//! BENCHMARKS.md records that, and git the code.)
 
-use super::sparse_lu::SparseLu;
+use super::sparse_lu::{PivotError, SparseLu};
+use super::step_control::{
+    left_of_end, StepControl, BREAKPOINT_PASSED_S, FIRST_STEP_ROS23_S, LANDING_SHARE_ROS23, UNDERFLOW_ROS23,
+};
 use super::{
-    error_norm, hermite, sorted_breakpoints, Flow, Jacobian, Resample, Settings, SolveError, Stats, StepView, System,
+    error_norm, hermite, sorted_breakpoints, Failure, Flow, Jacobian, Resample, Settings, SolveError, Stats, StepView,
+    System,
 };
 
 const D: f64 = 0.292_893_218_813_452_4; // 1/(2 + √2)
 const E32: f64 = 7.414_213_562_373_095; // 6 + √2
 
-/// Which linearly implicit method a run uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Scheme {
-    /// RODAS4: order 4(3), six stages.
-    Rodas4,
-    /// ode23s: order 2(3), three stages, FSAL.
-    Ros23,
-}
-
-impl Scheme {
-    /// The name reported in a prediction's solver statistics.
-    pub fn name(self) -> &'static str {
-        match self {
-            Scheme::Rodas4 => "rodas4",
-            Scheme::Ros23 => "rosenbrock23",
-        }
-    }
-}
-
-/// RODAS4 in the form (I/(hγ) − J)·k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (c_ij/h)·k_j + γ_i h·f_t,
-/// y₁ = y + Σ m_i k_i, error estimate k₆ (Hairer & Wanner, `rodas.f`, METH = 1).
-mod rodas4 {
-    pub const S: usize = 6;
-    pub const GAMMA: f64 = 0.25;
-    pub const ALPHA: [f64; S] = [0.0, 0.386, 0.21, 0.63, 1.0, 1.0];
-    /// γ_i = Σ_j γ_ij, the weights of f_t.
-    pub const GAMMA_I: [f64; S] = [0.25, -0.1043, 0.1035, -0.362e-1, 0.0, 0.0];
-    const A51: f64 = 1.221_224_509_226_641;
-    const A52: f64 = 6.019_134_481_288_629;
-    const A53: f64 = 12.537_083_329_320_87;
-    const A54: f64 = -0.687_886_036_105_895;
-    /// Strictly lower triangular a_ij, row by row.
-    pub const A: [[f64; S]; S] = [
-        [0.0; S],
-        [1.544, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.946_678_528_081_582_6, 0.255_701_169_898_328_4, 0.0, 0.0, 0.0, 0.0],
-        [3.314_825_187_068_521, 2.896_124_015_972_201, 0.998_641_913_997_781_7, 0.0, 0.0, 0.0],
-        [A51, A52, A53, A54, 0.0, 0.0],
-        [A51, A52, A53, A54, 1.0, 0.0],
-    ];
-    /// Strictly lower triangular c_ij.
-    pub const C: [[f64; S]; S] = [
-        [0.0; S],
-        [-5.6688, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [-2.430_093_356_833_875, -0.206_359_915_709_191_5, 0.0, 0.0, 0.0, 0.0],
-        [-0.107_352_905_815_137_5, -9.594_562_251_023_355, -20.470_286_148_096_16, 0.0, 0.0, 0.0],
-        [7.496_443_313_967_647, -10.246_804_314_643_52, -33.999_903_528_199_05, 11.708_908_932_061_6, 0.0, 0.0],
-        [
-            8.083_246_795_921_522,
-            -7.981_132_988_064_893,
-            -31.521_594_328_743_71,
-            16.319_305_431_231_36,
-            -6.058_818_238_834_054,
-            0.0,
-        ],
-    ];
-    /// Solution weights m_i: the last stage's point plus k₆ (stiffly accurate).
-    pub const M: [f64; S] = [A51, A52, A53, A54, 1.0, 1.0];
-}
+/// The name reported in a prediction's solver statistics.
+pub const NAME: &str = "rosenbrock23";
 
 /// Marks a triplet whose column is a position: it enters S times (hγ)² through P, the others
 /// times hγ.
@@ -154,7 +95,7 @@ impl Work {
     }
 
     /// Assembles and factors S = I − hd·Gu − (hd)²·Gp·P.
-    fn factor(&mut self, hd: f64) -> Result<(), String> {
+    fn factor(&mut self, hd: f64) -> Result<(), PivotError> {
         let jv = &self.jac.vals;
         let scales = [hd, hd * hd];
         let vals = self.lu.values_mut();
@@ -201,30 +142,35 @@ struct Stages {
     tv: Vec<f64>,
     ytmp: Vec<f64>,
     err: Vec<f64>,
-    /// RODAS4's stage increments (empty for the three-stage pair).
-    ks: Vec<Vec<f64>>,
 }
 
 impl Stages {
-    fn new(n: usize, scheme: Scheme) -> Self {
+    fn new(n: usize) -> Self {
         let v = || vec![0.0; n];
-        let ks = match scheme {
-            Scheme::Rodas4 => (0..rodas4::S).map(|_| v()).collect(),
-            Scheme::Ros23 => Vec::new(),
-        };
-        Self { k1: v(), k2: v(), k3: v(), f1: v(), tv: v(), ytmp: v(), err: v(), ks }
+        Self { k1: v(), k2: v(), k3: v(), f1: v(), tv: v(), ytmp: v(), err: v() }
     }
 }
 
 /// The system with its split and the factorization: what a step needs besides its vectors.
 struct Method<'a> {
     sys: &'a dyn System,
-    scheme: Scheme,
     np: usize,
     rate: Vec<usize>,
     atol: Vec<f64>,
     rtol: f64,
     work: Work,
+}
+
+/// Where a step starts and how long it is.
+#[derive(Clone, Copy)]
+struct StepStart<'a> {
+    t: f64,
+    y: &'a [f64],
+    /// f(t, y).
+    f0: &'a [f64],
+    h: f64,
+    /// Whether t + h is a breakpoint or state event: the end is evaluated on its left side.
+    landing: bool,
 }
 
 /// dy/dt at (t, y), with ∂(du/dt)/∂y into `jac` when given.
@@ -254,31 +200,6 @@ impl Method<'_> {
         eval_full(self.sys, &self.rate, t, y, out, jac);
     }
 
-    /// One step of size h from (t, y) with f0 = f(t, y), using the Jacobian in `work`: the
-    /// new state into `ynew` and the weighted error norm returned. The three-stage pair also
-    /// leaves the rate at the new state in `f2` (the left limit when `landing` on a
-    /// breakpoint), and with `jac_end` the Jacobian there from the same pass; RODAS4 leaves
-    /// `f2` alone, its caller evaluates the rate where needed.
-    #[allow(clippy::too_many_arguments)]
-    fn step(
-        &mut self,
-        st: &mut Stages,
-        t: f64,
-        y: &[f64],
-        f0: &[f64],
-        h: f64,
-        landing: bool,
-        ynew: &mut [f64],
-        f2: &mut [f64],
-        jac_end: Option<&mut Jacobian>,
-        stats: &mut Stats,
-    ) -> Result<f64, SolveError> {
-        match self.scheme {
-            Scheme::Rodas4 => self.step_rodas4(st, t, y, f0, h, landing, ynew, stats),
-            Scheme::Ros23 => self.step23(st, t, y, f0, h, landing, ynew, f2, jac_end, stats),
-        }
-    }
-
     /// T = ∂f/∂t at (t, y) into `tv` by a forward difference, where the model depends on time;
     /// whether it does.
     fn time_derivative(&self, t: f64, y: &[f64], f0: &[f64], h: f64, tv: &mut [f64], stats: &mut Stats) -> bool {
@@ -294,90 +215,27 @@ impl Method<'_> {
         time_dep
     }
 
-    /// One RODAS4 step (see [`rodas4`]), in the scaled form the factorization solves:
-    /// (I − hγJ)·k_i = hγ·F_i + γ·Σ c_ij k_j + hγ·γ_i h·T.
-    #[allow(clippy::too_many_arguments)]
-    fn step_rodas4(
+    /// One step `at` using the Jacobian in `work`: the new state into `ynew`, the rate there
+    /// into `f2` (FSAL; the left limit when landing), and with `jac_end` the Jacobian there
+    /// from the same pass (the factorization is done by then, so the evaluation of the last
+    /// stage can also be the next step's Jacobian pass). Returns the weighted error norm.
+    fn step(
         &mut self,
         st: &mut Stages,
-        t: f64,
-        y: &[f64],
-        f0: &[f64],
-        h: f64,
-        landing: bool,
-        ynew: &mut [f64],
-        stats: &mut Stats,
-    ) -> Result<f64, SolveError> {
-        use rodas4::{A, ALPHA, C, GAMMA, GAMMA_I, M, S};
-        let n = y.len();
-        let hd = h * GAMMA;
-        if let Err(e) = self.work.factor(hd) {
-            return Err(SolveError::Failed { t_s: t, reason: e });
-        }
-        stats.lu_factorizations += 1;
-        let time_dep = self.time_derivative(t, y, f0, h, &mut st.tv, stats);
-        let Stages { f1, tv, ytmp, ks, .. } = st;
-        for i in 0..S {
-            let (done, rest) = ks.split_at_mut(i);
-            let k = &mut rest[0];
-            let fi: &[f64] = if i == 0 {
-                f0
-            } else {
-                ytmp.copy_from_slice(y);
-                for (j, kj) in done.iter().enumerate() {
-                    let a = A[i][j];
-                    if a != 0.0 {
-                        ytmp.iter_mut().zip(kj).for_each(|(v, kv)| *v += a * kv);
-                    }
-                }
-                // The last stages sit at t + h: at a breakpoint, on its left side, so that
-                // the step sees one smooth segment.
-                let ti = if ALPHA[i] == 1.0 && landing { t + h - 1e-9 * h } else { t + ALPHA[i] * h };
-                self.eval_full(ti, ytmp, f1, None);
-                stats.rhs_evals += 1;
-                f1
-            };
-            let ft = if time_dep { hd * GAMMA_I[i] * h } else { 0.0 };
-            for e in 0..n {
-                let mut r = hd * fi[e];
-                for (j, kj) in done.iter().enumerate() {
-                    r += GAMMA * C[i][j] * kj[e];
-                }
-                k[e] = if time_dep { r + ft * tv[e] } else { r };
-            }
-            self.work.solve(self.np, &self.rate, k);
-        }
-        ynew.copy_from_slice(y);
-        for (kj, &m) in ks.iter().zip(&M) {
-            ynew.iter_mut().zip(kj).for_each(|(v, kv)| *v += m * kv);
-        }
-        Ok(error_norm(&ks[S - 1], y, ynew, &self.atol, self.rtol))
-    }
-
-    /// One step of the three-stage pair, FSAL: the rate at the new state into `f2`, and with
-    /// `jac_end` the Jacobian there (the factorization is done by then, so the evaluation of
-    /// the last stage can also be the next step's Jacobian pass).
-    #[allow(clippy::too_many_arguments)]
-    fn step23(
-        &mut self,
-        st: &mut Stages,
-        t: f64,
-        y: &[f64],
-        f0: &[f64],
-        h: f64,
-        landing: bool,
+        at: &StepStart,
         ynew: &mut [f64],
         f2: &mut [f64],
         jac_end: Option<&mut Jacobian>,
         stats: &mut Stats,
     ) -> Result<f64, SolveError> {
+        let StepStart { t, y, f0, h, landing } = *at;
         let n = y.len();
         let hd = h * D;
         if let Err(e) = self.work.factor(hd) {
-            return Err(SolveError::Failed { t_s: t, reason: e });
+            return Err(SolveError::Failed { t_s: t, reason: e.into() });
         }
         stats.lu_factorizations += 1;
-        let Stages { k1, k2, k3, f1, tv, ytmp, err, .. } = st;
+        let Stages { k1, k2, k3, f1, tv, ytmp, err } = st;
         let time_dep = self.time_derivative(t, y, f0, h, tv, stats);
         // The element-wise loops run over zipped slices cut to n: without a bounds check per
         // operand they vectorize, and each element is still the same expression.
@@ -403,7 +261,7 @@ impl Method<'_> {
         // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
         // Off a landing this is the point the observer reads if the step is accepted.
         if landing {
-            self.eval_full(t + h - 1e-9 * h, ynew, f2, None);
+            self.eval_full(left_of_end(t, h), ynew, f2, None);
         } else if let Some(j) = jac_end {
             j.begin();
             eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, Some(&mut *j));
@@ -449,11 +307,8 @@ impl Resample for Resampler<'_, '_> {
         // The sample's own work is not the integration's: it is left out of the statistics.
         let mut uncounted = Stats::default();
         let h = t - self.t0;
-        let stepped = h > 0.0
-            && self
-                .method
-                .step(self.stages, self.t0, self.y0, self.f0, h, false, out, self.f_end, None, &mut uncounted)
-                .is_ok();
+        let at = StepStart { t: self.t0, y: self.y0, f0: self.f0, h, landing: false };
+        let stepped = h > 0.0 && self.method.step(self.stages, &at, out, self.f_end, None, &mut uncounted).is_ok();
         if !stepped || !out.iter().all(|v| v.is_finite()) {
             // A factorization that fails on the shorter step (it has not been seen to) falls
             // back to the cubic interpolant rather than failing the run over a sample.
@@ -464,110 +319,114 @@ impl Resample for Resampler<'_, '_> {
     }
 }
 
-/// Integrates from (t0, y0) with the order-2(3) pair (the default) until the observer stops
-/// or `settings.t_end` is reached.
-pub fn integrate(
-    sys: &dyn System,
-    t0: f64,
-    y0: &[f64],
-    settings: &Settings,
-    observer: &mut dyn FnMut(&mut StepView) -> Flow,
-) -> Result<Stats, SolveError> {
-    integrate_with(Scheme::Ros23, sys, t0, y0, settings, observer)
+/// The step to try next, as the breakpoints and state events cut it.
+struct Planned {
+    h: f64,
+    /// The step the error control asked for, before a landing shortened it.
+    h_free: f64,
+    landing: bool,
+    /// Whether the step ends on a predicted state event.
+    on_event: bool,
 }
 
-/// The same with RODAS4.
-pub fn integrate_rodas4(
-    sys: &dyn System,
-    t0: f64,
-    y0: &[f64],
-    settings: &Settings,
-    observer: &mut dyn FnMut(&mut StepView) -> Flow,
-) -> Result<Stats, SolveError> {
-    integrate_with(Scheme::Rodas4, sys, t0, y0, settings, observer)
+/// One integration run: the state between steps.
+struct Run<'a> {
+    method: Method<'a>,
+    settings: &'a Settings,
+    breaks: Vec<f64>,
+    next_break: usize,
+    stats: Stats,
+    t: f64,
+    /// The step size proposed for the next step.
+    h: f64,
+    y: Vec<f64>,
+    /// f(t, y).
+    f0: Vec<f64>,
+    ynew: Vec<f64>,
+    f2: Vec<f64>,
+    stages: Stages,
+    /// Stage vectors of the trace samples' steps, made when the first sample is asked for.
+    sample_stages: Option<Stages>,
+    sample_f: Vec<f64>,
+    /// Whether the work's Jacobian is the one at (t, y).
+    have_jac: bool,
+    /// The Jacobian at an accepted step's end, from its last stage, swapped into the work
+    /// after the observer: the observer's samples still step from the accepted step's start
+    /// with its own Jacobian.
+    jac_next: Jacobian,
+    /// The step proposed after the first accepted step past the last state event, and whether
+    /// the step being tried is that first one.
+    restart_h: Option<f64>,
+    first_after_event: bool,
 }
 
-/// Integrates from (t0, y0) with the given method until the observer stops or
-/// `settings.t_end` is reached.
-pub fn integrate_with(
-    scheme: Scheme,
-    sys: &dyn System,
-    t0: f64,
-    y0: &[f64],
-    settings: &Settings,
-    observer: &mut dyn FnMut(&mut StepView) -> Flow,
-) -> Result<Stats, SolveError> {
-    let n = sys.n();
-    let np = sys.n_pos();
-    let breaks = sorted_breakpoints(sys, t0);
-    let mut next_break = 0usize;
-    let mut stats = Stats::default();
-
-    let rate = sys.rate_index().to_vec();
-    let mut jac = Jacobian::default();
-    let mut y = y0.to_vec();
-    let mut f0 = vec![0.0; n];
-    jac.begin();
-    eval_full(sys, &rate, t0, &y, &mut f0, Some(&mut jac));
-    jac.finish();
-    stats.rhs_evals += 1;
-    stats.jacobian_evals += 1;
-    // RODAS4 evaluates the next step's Jacobian at an accepted step's end before the observer
-    // (the pass yields the rate there, which the observer needs), into this second buffer: the
-    // observer's samples still step from the accepted step's start with its own Jacobian.
-    let mut jac_next = jac.clone();
-    let work = Work::new(sys, jac);
-    let mut method = Method { sys, scheme, np, rate, atol: sys.atol(), rtol: settings.rtol, work };
-    let mut have_jac = true;
-    let (exponent, grow_max) = match scheme {
-        Scheme::Rodas4 => (-0.25, 6.0),
-        Scheme::Ros23 => (-1.0 / 3.0, 5.0),
-    };
-    let safety = match scheme {
-        Scheme::Rodas4 => 0.9,
-        Scheme::Ros23 => 0.8,
-    };
-
-    let mut stages = Stages::new(n, scheme);
-    // Stage vectors of the trace samples' steps, made when the first sample is asked for.
-    let mut sample_stages: Option<Stages> = None;
-    let mut sample_f = vec![0.0; n];
-    let mut ynew = vec![0.0; n];
-    let mut f2 = vec![0.0; n];
-
-    let mut t = t0;
-    let mut h = (settings.h_max).min(1e-3);
-    // RODAS4 follows Hairer & Wanner's control: no growth right after a rejection, and a
-    // rejection shrinks by the estimate alone (the pair halves at least, as it always did).
-    let (no_growth_after_reject, shrink_max) = match scheme {
-        Scheme::Rodas4 => (true, 0.9),
-        Scheme::Ros23 => (false, 0.5),
-    };
-    let mut last_rejected = false;
-    // The step proposed after the first accepted step past the last state event, and whether
-    // the step being tried is that first one.
-    let mut restart_h: Option<f64> = None;
-    let mut first_after_event = false;
-    loop {
-        if t >= settings.t_end {
-            return Ok(stats);
+impl<'a> Run<'a> {
+    /// The first Jacobian pass at (t0, y0), and the first step proposed.
+    fn new(sys: &'a dyn System, t0: f64, y0: &[f64], settings: &'a Settings) -> Self {
+        let n = sys.n();
+        let mut stats = Stats::default();
+        let rate = sys.rate_index().to_vec();
+        let mut jac = Jacobian::default();
+        let y = y0.to_vec();
+        let mut f0 = vec![0.0; n];
+        jac.begin();
+        eval_full(sys, &rate, t0, &y, &mut f0, Some(&mut jac));
+        jac.finish();
+        stats.rhs_evals += 1;
+        stats.jacobian_evals += 1;
+        let jac_next = jac.clone();
+        let work = Work::new(sys, jac);
+        Self {
+            method: Method { sys, np: sys.n_pos(), rate, atol: sys.atol(), rtol: settings.rtol, work },
+            settings,
+            breaks: sorted_breakpoints(sys, t0),
+            next_break: 0,
+            stats,
+            t: t0,
+            h: settings.h_max.min(FIRST_STEP_ROS23_S),
+            y,
+            f0,
+            ynew: vec![0.0; n],
+            f2: vec![0.0; n],
+            stages: Stages::new(n),
+            sample_stages: None,
+            sample_f: vec![0.0; n],
+            have_jac: true,
+            jac_next,
+            restart_h: None,
+            first_after_event: false,
         }
-        if stats.steps + stats.rejected_steps >= settings.max_steps {
-            return Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t });
+    }
+
+    /// Whether the run has to end before the next step: done (`Some(Ok)`), or out of steps or
+    /// time.
+    fn finished(&self) -> Option<Result<Stats, SolveError>> {
+        let (settings, t) = (self.settings, self.t);
+        if t >= settings.t_end {
+            return Some(Ok(self.stats.clone()));
+        }
+        if self.stats.steps + self.stats.rejected_steps >= settings.max_steps {
+            return Some(Err(SolveError::StepLimit { limit: settings.max_steps, t_s: t }));
         }
         if settings.deadline.as_ref().is_some_and(|d| d.passed()) {
-            return Err(SolveError::Budget { steps: stats.steps, t_s: t });
+            return Some(Err(SolveError::Budget { steps: self.stats.steps, t_s: t }));
         }
-        while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
-            next_break += 1;
+        None
+    }
+
+    /// The proposed step cut to `h_max`, the end, the next breakpoint (without leaving a
+    /// sliver before it) and the next state event.
+    fn plan(&mut self) -> Result<Planned, SolveError> {
+        let (settings, t, breaks) = (self.settings, self.t, &self.breaks);
+        while self.next_break < breaks.len() && breaks[self.next_break] <= t + BREAKPOINT_PASSED_S {
+            self.next_break += 1;
         }
         let mut landing = false;
-        h = h.min(settings.h_max).min(settings.t_end - t);
-        // The step the error control asked for, before a landing shortens it.
+        let mut h = self.h.min(settings.h_max).min(settings.t_end - t);
         let h_free = h;
-        if next_break < breaks.len() {
-            let b = breaks[next_break];
-            if t + h >= b - 1e-9 * h.max(1e-9) {
+        if self.next_break < breaks.len() {
+            let b = breaks[self.next_break];
+            if t + h >= b - LANDING_SHARE_ROS23 * h.max(1e-9) {
                 h = b - t;
                 landing = true;
             } else if t + 2.0 * h > b {
@@ -576,133 +435,139 @@ pub fn integrate_with(
             }
         }
         let mut on_event = false;
-        if let Some(te) = sys.next_state_event(t, &y, &f0, h) {
+        if let Some(te) = self.method.sys.next_state_event(t, &self.y, &self.f0, h) {
             if te > t && te < t + h {
                 h = te - t;
                 landing = true;
                 on_event = true;
             }
         }
-        if h < 1e-12 * t.abs().max(1.0) {
-            return Err(SolveError::Failed { t_s: t, reason: format!("step size {h:e} underflow") });
+        if h < UNDERFLOW_ROS23 * t.abs().max(1.0) {
+            return Err(SolveError::Failed { t_s: t, reason: Failure::Underflow { h } });
         }
-        if !have_jac {
-            // The Jacobian pass also yields f(t, y), the same value FSAL carried over.
-            method.work.jac.begin();
-            eval_full(sys, &method.rate, t, &y, &mut f0, Some(&mut method.work.jac));
-            method.work.jac.finish();
-            stats.jacobian_evals += 1;
-            stats.rhs_evals += 1;
-            have_jac = true;
+        Ok(Planned { h, h_free, landing, on_event })
+    }
+
+    /// The Jacobian at (t, y) where the last step did not leave it; the pass also yields
+    /// f(t, y), the same value FSAL carried over.
+    fn ensure_jacobian(&mut self) {
+        if self.have_jac {
+            return;
         }
-        // The pair's last stage doubles as the next step's Jacobian pass where that step will
-        // start from this one's end unchanged: not at a breakpoint or event, where the next
-        // step needs the rates and Jacobian on the other side. (A rejected step wastes the
-        // partials; most steps are accepted.)
-        let end_jac = scheme == Scheme::Ros23 && !landing;
-        let en = method.step(
-            &mut stages,
-            t,
-            &y,
-            &f0,
-            h,
-            landing,
-            &mut ynew,
-            &mut f2,
-            end_jac.then_some(&mut jac_next),
-            &mut stats,
-        )?;
-        let finite = ynew.iter().all(|v| v.is_finite());
-        if en <= 1.0 && finite {
-            stats.steps += 1;
-            let t_new = t + h;
-            let mut next_jac_ready = end_jac;
-            if scheme == Scheme::Rodas4 {
-                if landing {
-                    method.eval_full(t_new - 1e-9 * h, &ynew, &mut f2, None);
-                    stats.rhs_evals += 1;
-                } else {
-                    jac_next.begin();
-                    eval_full_at_end(sys, &method.rate, t_new, &ynew, &mut f2, Some(&mut jac_next));
-                    jac_next.finish();
-                    stats.jacobian_evals += 1;
-                    stats.rhs_evals += 1;
-                    next_jac_ready = true;
-                }
-            }
-            let flow = {
-                let mut resampler = Resampler {
-                    method: &mut method,
-                    stages: sample_stages.get_or_insert_with(|| Stages::new(n, scheme)),
-                    f_end: &mut sample_f,
-                    t0: t,
-                    y0: &y,
-                    f0: &f0,
-                    t1: t_new,
-                    y1: &ynew,
-                    f1: &f2,
-                };
-                let mut view = StepView {
-                    t0: t,
-                    t1: t_new,
-                    y0: &y,
-                    f0: &f0,
-                    y1: &ynew,
-                    f1: &f2,
-                    landed: landing,
-                    resample: &mut resampler,
-                };
-                observer(&mut view)
+        let m = &mut self.method;
+        m.work.jac.begin();
+        eval_full(m.sys, &m.rate, self.t, &self.y, &mut self.f0, Some(&mut m.work.jac));
+        m.work.jac.finish();
+        self.stats.jacobian_evals += 1;
+        self.stats.rhs_evals += 1;
+        self.have_jac = true;
+    }
+
+    /// Shows the accepted step to the observer, then moves to its end: the state snapped onto
+    /// an event, the rate on the breakpoint's right side, the Jacobian from the last stage.
+    fn accept(&mut self, plan: &Planned, observer: &mut dyn FnMut(&mut StepView) -> Flow) -> Flow {
+        let Planned { h, landing, on_event, .. } = *plan;
+        let n = self.y.len();
+        self.stats.steps += 1;
+        let (t, t_new) = (self.t, self.t + h);
+        let flow = {
+            let mut resampler = Resampler {
+                method: &mut self.method,
+                stages: self.sample_stages.get_or_insert_with(|| Stages::new(n)),
+                f_end: &mut self.sample_f,
+                t0: t,
+                y0: &self.y,
+                f0: &self.f0,
+                t1: t_new,
+                y1: &self.ynew,
+                f1: &self.f2,
             };
-            std::mem::swap(&mut y, &mut ynew);
-            t = t_new;
-            if on_event {
-                sys.snap_to_event(&mut y);
-            }
-            if landing {
-                // A fresh derivative on the right side of the breakpoint (RODAS4's next
-                // Jacobian pass yields it).
-                if scheme == Scheme::Ros23 {
-                    method.eval_full(t, &y, &mut f0, None);
-                    stats.rhs_evals += 1;
-                }
-            } else {
-                std::mem::swap(&mut f0, &mut f2);
-            }
-            have_jac = next_jac_ready;
-            if next_jac_ready {
-                std::mem::swap(&mut method.work.jac, &mut jac_next);
-            }
-            if flow == Flow::Stop {
-                return Ok(stats);
-            }
-            let mut fac = if en == 0.0 { grow_max } else { (safety * en.powf(exponent)).clamp(0.2, grow_max) };
-            if no_growth_after_reject && last_rejected {
-                fac = fac.min(1.0);
-            }
-            last_rejected = false;
-            if on_event {
-                // The rates jump here and start a transient that the step just landed cannot
-                // have seen: its own error says nothing of the next step's, and one landed a
-                // sliver short of the surface says less. Restart at what the error control
-                // proposed after the last event's first step (none yet: the usual proposal).
-                h = match restart_h {
-                    Some(r) => (h_free * fac).min(r),
-                    None => h * fac,
-                };
-                first_after_event = true;
-            } else {
-                h *= fac;
-                if first_after_event && !landing {
-                    restart_h = Some(h);
-                }
-                first_after_event = false;
-            }
+            let mut view = StepView {
+                t0: t,
+                t1: t_new,
+                y0: &self.y,
+                f0: &self.f0,
+                y1: &self.ynew,
+                f1: &self.f2,
+                landed: landing,
+                resample: &mut resampler,
+            };
+            observer(&mut view)
+        };
+        std::mem::swap(&mut self.y, &mut self.ynew);
+        self.t = t_new;
+        if on_event {
+            self.method.sys.snap_to_event(&mut self.y);
+        }
+        if landing {
+            // A fresh derivative on the right side of the breakpoint.
+            self.method.eval_full(self.t, &self.y, &mut self.f0, None);
+            self.stats.rhs_evals += 1;
         } else {
-            stats.rejected_steps += 1;
-            let fac = if finite && en.is_finite() { (safety * en.powf(exponent)).clamp(0.1, shrink_max) } else { 0.1 };
-            last_rejected = true;
-            h *= fac;
+            std::mem::swap(&mut self.f0, &mut self.f2);
+        }
+        // Off a landing the last stage was the Jacobian pass at the new (t, y).
+        self.have_jac = !landing;
+        if !landing {
+            std::mem::swap(&mut self.method.work.jac, &mut self.jac_next);
+        }
+        flow
+    }
+
+    /// The step after an accepted one with error `en`.
+    fn propose_after_accept(&mut self, plan: &Planned, en: f64) {
+        let fac = StepControl::ROS23.after_accept(en);
+        if plan.on_event {
+            // The rates jump here and start a transient that the step just landed cannot
+            // have seen: its own error says nothing of the next step's, and one landed a
+            // sliver short of the surface says less. Restart at what the error control
+            // proposed after the last event's first step (none yet: the usual proposal).
+            self.h = match self.restart_h {
+                Some(r) => (plan.h_free * fac).min(r),
+                None => plan.h * fac,
+            };
+            self.first_after_event = true;
+        } else {
+            self.h = plan.h * fac;
+            if self.first_after_event && !plan.landing {
+                self.restart_h = Some(self.h);
+            }
+            self.first_after_event = false;
+        }
+    }
+}
+
+/// Integrates from (t0, y0) until the observer stops or `settings.t_end` is reached.
+pub fn integrate(
+    sys: &dyn System,
+    t0: f64,
+    y0: &[f64],
+    settings: &Settings,
+    observer: &mut dyn FnMut(&mut StepView) -> Flow,
+) -> Result<Stats, SolveError> {
+    let mut run = Run::new(sys, t0, y0, settings);
+    loop {
+        if let Some(end) = run.finished() {
+            return end;
+        }
+        let plan = run.plan()?;
+        run.ensure_jacobian();
+        // The last stage doubles as the next step's Jacobian pass where that step will start
+        // from this one's end unchanged: not at a breakpoint or event, where the next step
+        // needs the rates and Jacobian on the other side. (A rejected step wastes the
+        // partials; most steps are accepted.)
+        let at = StepStart { t: run.t, y: &run.y, f0: &run.f0, h: plan.h, landing: plan.landing };
+        let jac_end = (!plan.landing).then_some(&mut run.jac_next);
+        let en = run.method.step(&mut run.stages, &at, &mut run.ynew, &mut run.f2, jac_end, &mut run.stats)?;
+        let finite = run.ynew.iter().all(|v| v.is_finite());
+        if en <= 1.0 && finite {
+            if run.accept(&plan, observer) == Flow::Stop {
+                return Ok(run.stats);
+            }
+            run.propose_after_accept(&plan, en);
+        } else {
+            run.stats.rejected_steps += 1;
+            run.h = plan.h * StepControl::ROS23.after_reject(if finite { en } else { f64::INFINITY });
         }
     }
 }

@@ -7,6 +7,16 @@
 //! (wheelsets, then bogies, then carbodies in train order) keeps the fill inside each vehicle
 //! and along the coupler chain, so the cost grows linearly with the consist.
 
+/// A factorization that met a pivot it cannot divide by.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("zero or non-finite pivot {pivot} in row {row}")]
+pub struct PivotError {
+    /// The pivot's value.
+    pub pivot: f64,
+    /// Its row (in the elimination order).
+    pub row: usize,
+}
+
 /// Pattern, fill and storage of a factorization.
 #[derive(Clone, Debug)]
 pub struct SparseLu {
@@ -135,7 +145,7 @@ impl SparseLu {
     /// The same operations in the same order as a row-by-row elimination through a dense
     /// work row (row i's entries updated by U's rows k in increasing k), so the factors are
     /// bit-for-bit those of that scheme.
-    pub fn factor(&mut self) -> Result<(), String> {
+    pub fn factor(&mut self) -> Result<(), PivotError> {
         let (row_ptr, cols, diag) = (&self.row_ptr, &self.cols, &self.diag);
         let mut next_target = 0usize;
         for i in 0..self.n {
@@ -156,7 +166,7 @@ impl SparseLu {
             }
             let p = row[d - s];
             if p == 0.0 || !p.is_finite() {
-                return Err(format!("zero or non-finite pivot {p} in row {i}"));
+                return Err(PivotError { pivot: p, row: i });
             }
         }
         Ok(())
