@@ -4,7 +4,7 @@
 //! draw. A measurement, not in the default suite (the recording is about 10,000 simulations):
 //! `cargo test --release --test screening_replay -- --ignored --nocapture`. Recordings are kept
 //! in `target/screening-replay/` and reused; settings to try can be given as
-//! `PTC_CONFIDENCE="0.5,0.9"` (default the cases' own, 0.95) and `PTC_SCREENING="margin,checks,design_per_factor (for one quantile or several)[,checks_near_reported 0/1[,max_screened_share]];…"`.
+//! `PTC_CONFIDENCE="0.5,0.9"` (default the cases' own, 0.95) and `PTC_SCREENING="margin,checks,design_per_factor (for one quantile or several)[,max_screened_share];…"`.
 
 mod common;
 
@@ -107,8 +107,7 @@ fn settings() -> Vec<ScreeningParams> {
                     check_samples: v[1] as usize,
                     design_per_factor: v[2] as usize,
                     design_per_factor_one_quantile: v[2] as usize,
-                    checks_near_reported: v.get(3).is_some_and(|&x| x != 0.0),
-                    max_screened_share: v.get(4).copied().unwrap_or(d.max_screened_share),
+                    max_screened_share: v.get(3).copied().unwrap_or(d.max_screened_share),
                     ..d
                 }
             })

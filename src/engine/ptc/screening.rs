@@ -14,7 +14,9 @@
 //!    has not. The values a quantile reports sit at three ranks (its own and its interval's
 //!    ends); within ε of each such value is where a wrong surrogate could change the answer, so
 //!    every draw whose surrogate value falls there is simulated, and each such run checks the
-//!    surrogate that chose it (ε is twice the largest error any check found).
+//!    surrogate that chose it (ε is [`MARGIN_PER_ERROR`], three, times the largest error per
+//!    unit of distance any check found, times the draw's distance to the nearest simulated
+//!    draw).
 //! 3. Repeat until no unsimulated draw lies within ε of a reported value. Then each reported
 //!    value is a simulated draw's, and every unsimulated draw lies, within ε, on the side of it
 //!    that its surrogate says, so the count of draws below it is the true count: the quantiles
@@ -76,10 +78,6 @@ pub struct ScreeningParams {
     pub design_min: usize,
     /// [`MAX_SCREENED_SHARE`].
     pub max_screened_share: f64,
-    /// Whether the first checks are the draws the design's surrogate puts nearest the
-    /// reported values (the default), or the first draws by index (a random subset: the
-    /// setting before 2026-12-15).
-    pub checks_near_reported: bool,
 }
 
 impl Default for ScreeningParams {
@@ -91,7 +89,6 @@ impl Default for ScreeningParams {
             design_per_factor_one_quantile: DESIGN_PER_FACTOR_ONE_QUANTILE,
             design_min: DESIGN_MIN,
             max_screened_share: MAX_SCREENED_SHARE,
-            checks_near_reported: true,
         }
     }
 }
@@ -121,9 +118,10 @@ pub struct SamplingReport {
     /// Largest |ln(simulated / surrogate)| over the simulated draws the surrogate was not fitted
     /// to (-); null with `plain`, or when screening gave up.
     pub surrogate_max_error_relative: Option<f64>,
-    /// The widest margin ε given to a draw left to the surrogate (-): twice the largest error per
-    /// unit of distance to the nearest simulated draw that any check found, times that draw's
-    /// distance; null with `plain`.
+    /// The widest margin ε given to a draw left to the surrogate (-):
+    /// [`MARGIN_PER_ERROR`] (three) times the largest error per unit of distance to the
+    /// nearest simulated draw that any check found, times that draw's distance; null with
+    /// `plain`.
     pub margin_relative: Option<f64>,
     /// The vehicle model the draws ran at (`Scenario::distance_fidelity`): `rigid` for a long
     /// train, whose draws need only their distances; otherwise the nominal run's.
@@ -245,11 +243,10 @@ pub fn screen(
     simulate: &Simulate,
 ) -> Result<Sampled, EngineError> {
     let n = draws.len();
-    let all: Vec<usize> = (0..n).collect();
-    let plain = |scheme| Ok(Sampled::simulated_all(simulate(&all)?, scheme));
     let active = Active::of(u);
     if u.scheme == Scheme::Plain || u.return_samples || n < MIN_SCREENED_SAMPLES {
-        return plain(u.scheme);
+        let all: Vec<usize> = (0..n).collect();
+        return Ok(Sampled::simulated_all(simulate(&all)?, u.scheme));
     }
     if active.dims() == 0 {
         // Every draw is the nominal scenario, bit for bit: one run answers them all.
@@ -267,27 +264,105 @@ pub fn screen(
             },
         });
     }
-    let x: Vec<Vec<f64>> = draws.iter().map(|f| active.features(f)).collect();
+    let mut sc = Screening::new(u, draws, &active, ps, simulate);
     let per_factor = if ps.len() == 1 { params.design_per_factor_one_quantile } else { params.design_per_factor };
-    let design = maximin(&x, (per_factor * active.dims()).max(params.design_min).min(n));
-    let mut known: Vec<Option<Option<f64>>> = vec![None; n];
+    let design = maximin(&sc.x, (per_factor * active.dims()).max(params.design_min).min(n));
     for (&i, d) in design.iter().zip(simulate(&design)?) {
-        known[i] = Some(d);
+        sc.known[i] = Some(d);
     }
-    let give_up = |known: &mut Vec<Option<Option<f64>>>| -> Result<Sampled, EngineError> {
-        let rest: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
-        for (&i, d) in rest.iter().zip(simulate(&rest)?) {
-            known[i] = Some(d);
+    if design.iter().any(|&i| sc.known[i] == Some(None)) {
+        return sc.give_up();
+    }
+    let Some((mut surrogate, mut est)) = sc.fit(None) else { return sc.give_up() };
+    let mut next = sc.first_checks(&est, params.check_samples);
+    // The surrogate's error grows with the distance to the nearest simulated draw (it
+    // interpolates those), so the margin does: ε_i = MARGIN_PER_ERROR·k·h_i, with k the largest
+    // error per distance any check found.
+    let mut h = sc.spacing();
+    let (mut max_err, mut per_distance, mut widest) = (0.0_f64, 0.0_f64, 0.0_f64);
+    while !next.is_empty() {
+        if (sc.simulated() + next.len()) as f64 > params.max_screened_share * n as f64 {
+            return sc.give_up();
         }
-        Ok(Sampled::simulated_all(known.iter().map(|k| k.flatten()).collect(), u.scheme))
-    };
-    if design.iter().any(|&i| known[i] == Some(None)) {
-        return give_up(&mut known);
+        // Each run checks the surrogate that chose it, which had not seen it. The error bound
+        // is the largest any check found (a refitted surrogate is held to its predecessors':
+        // the latest round alone can be a few lucky draws).
+        for (&i, d) in next.iter().zip(simulate(&next)?) {
+            let Some(d) = d else { return sc.give_up() };
+            sc.known[i] = Some(Some(d));
+            let e = (d.ln() - est[i]).abs();
+            max_err = max_err.max(e);
+            per_distance = per_distance.max(e / h[i].max(f64::MIN_POSITIVE));
+        }
+        let Some(refit) = sc.fit(Some(surrogate)) else { return sc.give_up() };
+        (surrogate, est) = refit;
+        h = sc.spacing();
+        let margin = |i: usize| (params.margin_per_error * per_distance * h[i]).max(MARGIN_FLOOR);
+        let reported = sc.reported(&est);
+        next = (0..n)
+            .filter(|&i| sc.known[i].is_none() && reported.iter().any(|&v| (est[i] - v).abs() <= margin(i)))
+            .collect();
+        widest = (0..n).filter(|&i| sc.known[i].is_none()).map(margin).fold(0.0, f64::max);
     }
-    // The surrogate of every simulated draw so far (all stopped: a draw that did not stop gives
-    // up screening), and its ln distance at every draw.
-    let fit = |known: &[Option<Option<f64>>], keep: Option<Surrogate>| -> Option<(Surrogate, Vec<f64>)> {
-        let idx: Vec<usize> = (0..n).filter(|&i| known[i].is_some()).collect();
+    Ok(Sampled {
+        verdicts: Vec::new(),
+        distances_m: sc.known.iter().zip(&est).map(|(k, &e)| k.unwrap_or(Some(e.exp()))).collect(),
+        report: SamplingReport {
+            scheme: u.scheme,
+            simulated: sc.simulated(),
+            surrogate_max_error_relative: Some(max_err),
+            margin_relative: Some(widest),
+            fidelity: String::new(),
+            calibration: 1.0,
+        },
+    })
+}
+
+/// One screening's draws and what is known of them.
+struct Screening<'a> {
+    scheme: Scheme,
+    /// Each draw's features ([`Active::features`]).
+    x: Vec<Vec<f64>>,
+    /// The 1-based ranks the reported values sit at, over all levels, sorted.
+    ranks: Vec<usize>,
+    /// Each draw's simulated distance once simulated (`Some(None)`: it did not stop).
+    known: Vec<Option<Option<f64>>>,
+    simulate: &'a Simulate<'a>,
+}
+
+impl<'a> Screening<'a> {
+    fn new(u: &Uncertainty, draws: &[Factors], active: &Active, ps: &[f64], simulate: &'a Simulate<'a>) -> Self {
+        let n = draws.len();
+        let mut ranks: Vec<usize> = ps.iter().flat_map(|&p| decisive_ranks(n, p)).collect();
+        ranks.sort_unstable();
+        ranks.dedup();
+        Self {
+            scheme: u.scheme,
+            x: draws.iter().map(|f| active.features(f)).collect(),
+            ranks,
+            known: vec![None; n],
+            simulate,
+        }
+    }
+
+    fn simulated(&self) -> usize {
+        self.known.iter().filter(|k| k.is_some()).count()
+    }
+
+    /// Simulates every draw not simulated yet: the plain sampler's answer.
+    fn give_up(mut self) -> Result<Sampled, EngineError> {
+        let rest: Vec<usize> = (0..self.known.len()).filter(|&i| self.known[i].is_none()).collect();
+        for (&i, d) in rest.iter().zip((self.simulate)(&rest)?) {
+            self.known[i] = Some(d);
+        }
+        Ok(Sampled::simulated_all(self.known.iter().map(|k| k.flatten()).collect(), self.scheme))
+    }
+
+    /// The surrogate of every simulated draw so far (all stopped: a draw that did not stop
+    /// gives up screening), or `keep` past [`MAX_CENTRES`], and its ln distance at every draw.
+    fn fit(&self, keep: Option<Surrogate>) -> Option<(Surrogate, Vec<f64>)> {
+        let (x, known) = (&self.x, &self.known);
+        let idx: Vec<usize> = (0..known.len()).filter(|&i| known[i].is_some()).collect();
         let sur = match keep {
             Some(k) if idx.len() > MAX_CENTRES => k,
             _ => {
@@ -298,76 +373,37 @@ pub fn screen(
         };
         let est = x.iter().map(|xi| sur.eval(xi)).collect();
         Some((sur, est))
-    };
-    let Some((mut surrogate, mut est)) = fit(&known, None) else { return give_up(&mut known) };
-    // The first check: draws the fit has not seen, those it puts nearest the reported values,
-    // where its error decides the answer and where they would be simulated anyway (a random
-    // subset, the first by index, measured the error where it matters less and cost a sixth
-    // more runs; `tests/screening_replay.rs`).
-    let mut ranks: Vec<usize> = ps.iter().flat_map(|&p| decisive_ranks(n, p)).collect();
-    ranks.sort_unstable();
-    ranks.dedup();
-    let ranked = |known: &[Option<Option<f64>>], est: &[f64]| -> Vec<f64> {
-        // ln distance for ranking: simulated where known, else the surrogate.
-        let mut order: Vec<f64> = (0..n).map(|i| known[i].flatten().map_or(est[i], f64::ln)).collect();
-        order.sort_by(f64::total_cmp);
-        ranks.iter().map(|&r| order[r - 1]).collect()
-    };
-    let mut next: Vec<usize> = if params.checks_near_reported {
-        let reported = ranked(&known, &est);
-        let gap = |i: usize| reported.iter().map(|v| (est[i] - v).abs()).fold(f64::INFINITY, f64::min);
-        let mut open: Vec<usize> = (0..n).filter(|&i| known[i].is_none()).collect();
-        open.sort_by(|&a, &b| gap(a).total_cmp(&gap(b)));
-        open.truncate(params.check_samples);
-        open
-    } else {
-        (0..n).filter(|&i| known[i].is_none()).take(params.check_samples).collect()
-    };
-    // The surrogate's error grows with the distance to the nearest simulated draw (it
-    // interpolates those), so the margin does: ε_i = MARGIN_PER_ERROR·k·h_i, with k the largest
-    // error per distance any check found.
-    let spacing = |known: &[Option<Option<f64>>]| -> Vec<f64> {
-        let centres: Vec<&[f64]> = (0..n).filter(|&i| known[i].is_some()).map(|i| x[i].as_slice()).collect();
-        x.iter().map(|xi| centres.iter().map(|c| dist2(xi, c)).fold(f64::INFINITY, f64::min).sqrt()).collect()
-    };
-    let mut h = spacing(&known);
-    let (mut max_err, mut per_distance, mut widest) = (0.0_f64, 0.0_f64, 0.0_f64);
-    while !next.is_empty() {
-        if (known.iter().filter(|k| k.is_some()).count() + next.len()) as f64 > params.max_screened_share * n as f64 {
-            return give_up(&mut known);
-        }
-        // Each run checks the surrogate that chose it, which had not seen it. The error bound
-        // is the largest any check found (a refitted surrogate is held to its predecessors':
-        // the latest round alone can be a few lucky draws).
-        for (&i, d) in next.iter().zip(simulate(&next)?) {
-            let Some(d) = d else { return give_up(&mut known) };
-            known[i] = Some(Some(d));
-            let e = (d.ln() - est[i]).abs();
-            max_err = max_err.max(e);
-            per_distance = per_distance.max(e / h[i].max(f64::MIN_POSITIVE));
-        }
-        let Some(refit) = fit(&known, Some(surrogate)) else { return give_up(&mut known) };
-        (surrogate, est) = refit;
-        h = spacing(&known);
-        let margin = |i: usize| (params.margin_per_error * per_distance * h[i]).max(MARGIN_FLOOR);
-        let reported = ranked(&known, &est);
-        next = (0..n)
-            .filter(|&i| known[i].is_none() && reported.iter().any(|&v| (est[i] - v).abs() <= margin(i)))
-            .collect();
-        widest = (0..n).filter(|&i| known[i].is_none()).map(margin).fold(0.0, f64::max);
     }
-    Ok(Sampled {
-        verdicts: Vec::new(),
-        distances_m: known.iter().zip(&est).map(|(k, &e)| k.unwrap_or(Some(e.exp()))).collect(),
-        report: SamplingReport {
-            scheme: u.scheme,
-            simulated: known.iter().filter(|k| k.is_some()).count(),
-            surrogate_max_error_relative: Some(max_err),
-            margin_relative: Some(widest),
-            fidelity: String::new(),
-            calibration: 1.0,
-        },
-    })
+
+    /// The ln distances at the reported ranks, ranking each draw by its simulated value where
+    /// it has one and by the surrogate's `est` where not.
+    fn reported(&self, est: &[f64]) -> Vec<f64> {
+        let known = &self.known;
+        let mut order: Vec<f64> = (0..known.len()).map(|i| known[i].flatten().map_or(est[i], f64::ln)).collect();
+        order.sort_by(f64::total_cmp);
+        self.ranks.iter().map(|&r| order[r - 1]).collect()
+    }
+
+    /// The first check: `count` draws the fit has not seen, those it puts nearest the reported
+    /// values, where its error decides the answer and where they would be simulated anyway. (A
+    /// random subset, the first draws by index, the setting before 2026-12-15, measured the
+    /// error where it matters less and cost a sixth more runs in `tests/screening_replay.rs`.)
+    fn first_checks(&self, est: &[f64], count: usize) -> Vec<usize> {
+        let reported = self.reported(est);
+        let gap = |i: usize| reported.iter().map(|v| (est[i] - v).abs()).fold(f64::INFINITY, f64::min);
+        let mut open: Vec<usize> = (0..self.known.len()).filter(|&i| self.known[i].is_none()).collect();
+        open.sort_by(|&a, &b| gap(a).total_cmp(&gap(b)));
+        open.truncate(count);
+        open
+    }
+
+    /// Each draw's distance to the nearest simulated draw, in features.
+    fn spacing(&self) -> Vec<f64> {
+        let known = &self.known;
+        let centres: Vec<&[f64]> =
+            (0..known.len()).filter(|&i| known[i].is_some()).map(|i| self.x[i].as_slice()).collect();
+        self.x.iter().map(|xi| centres.iter().map(|c| dist2(xi, c)).fold(f64::INFINITY, f64::min).sqrt()).collect()
+    }
 }
 
 /// The 1-based ranks whose values the p-quantile of n draws reports: its own, and its 95 %
