@@ -171,6 +171,13 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     Ok(rec.into_prediction(s, model.measurement(), stats, method, n, wall_ms))
 }
 
+/// The mean speed past which a run counts as a runaway (m/s): half as fast again as the start
+/// (at least 1 m/s) plus 5 m/s. Also the fastest the largest step allows for
+/// ([`largest_step_s`]).
+pub(crate) fn runaway_speed_mps(s: &Scenario) -> f64 {
+    s.initial_speed_mps.max(1.0) * 1.5 + 5.0
+}
+
 /// The implicit method's largest step (s): 10 s, or less where the track or the adhesion
 /// changes along the way, so that no step carries the train over more than half of the
 /// shortest row spacing or curve (at the highest speed before the run counts as a runaway), and
@@ -194,8 +201,7 @@ pub(crate) fn largest_step_s(s: &Scenario) -> f64 {
     if let super::adhesion::Adhesion::ByDistance(t) = &s.adhesion {
         shortest_m = shortest_m.min(spacing(&mut t.rows.iter().map(|r| r.0)));
     }
-    let fastest_mps = s.initial_speed_mps.max(1.0) * 1.5 + 5.0;
-    (0.5 * shortest_m.max(0.0) / fastest_mps).clamp(2.0, 10.0)
+    (0.5 * shortest_m.max(0.0) / runaway_speed_mps(s)).clamp(2.0, 10.0)
 }
 
 /// Runs the scenario's integrator with the observer; returns its statistics and name.

@@ -125,7 +125,7 @@ impl Observer<'_> {
     /// Why the run ends at a step end at t without a stop, if it does.
     pub(super) fn cap_reached(&self, t: f64) -> Option<NotStoppedReason> {
         let (o, s) = (&self.obs, self.s);
-        let runaway = o.mean_speed_mps > s.initial_speed_mps.max(1.0) * 1.5 + 5.0;
+        let runaway = o.mean_speed_mps > super::runaway_speed_mps(s);
         let capped = o.front_position_m > s.model.max_distance_m;
         let gaining =
             o.mean_accel_mps2 >= 0.0 && t > s.braking.application.delay_s + s.braking.application.ramp_s + 30.0;
