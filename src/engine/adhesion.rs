@@ -2,6 +2,7 @@
 //! table against time, distance or speed, or the Curtius–Kniffler curve.
 
 pub use super::table::{Interpolation, Table};
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 
 /// The adhesion model of one prediction.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,13 +56,13 @@ impl Adhesion {
                 AdhesionAt { mu, d_position: s, d_speed: 0.0 }
             }
             Adhesion::BySpeed(t) => {
-                let (mu, s) = eval(t, speed_mps * 3.6);
-                AdhesionAt { mu, d_position: 0.0, d_speed: s * 3.6 }
+                let (mu, s) = eval(t, mps_to_kmh(speed_mps));
+                AdhesionAt { mu, d_position: 0.0, d_speed: s * KMH_PER_MPS }
             }
             Adhesion::CurtiusKniffler { factor } => {
-                let v = (speed_mps * 3.6).max(0.0);
+                let v = mps_to_kmh(speed_mps).max(0.0);
                 let mu = factor * (7.5 / (v + 44.0) + 0.161);
-                let d = if speed_mps > 0.0 { -factor * 7.5 / (v + 44.0).powi(2) * 3.6 } else { 0.0 };
+                let d = if speed_mps > 0.0 { -factor * 7.5 / (v + 44.0).powi(2) * KMH_PER_MPS } else { 0.0 };
                 AdhesionAt { mu: mu.min(1.0), d_position: 0.0, d_speed: d }
             }
         }
@@ -160,6 +161,7 @@ impl RowIndex {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::units::kmh_to_mps;
 
     #[test]
     fn curtius_kniffler_at_rest_and_speed() {
@@ -206,7 +208,7 @@ mod tests {
                     let ix = IndexedAdhesion::new(&a);
                     for &x in &xs {
                         // Position, time and speed (the speed table reads km/h).
-                        for (t, p, v) in [(x, 1.0, 2.0), (1.0, x, 2.0), (1.0, 2.0, x / 3.6)] {
+                        for (t, p, v) in [(x, 1.0, 2.0), (1.0, x, 2.0), (1.0, 2.0, kmh_to_mps(x))] {
                             let (want, got) = (bits(a.at(t, p, v)), bits(ix.at(t, p, v)));
                             assert_eq!(want, got, "{a:?} at ({t}, {p}, {v})");
                         }

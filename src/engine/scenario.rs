@@ -10,6 +10,7 @@ use super::disturbance::Disturbance;
 use super::ptc::Uncertainty;
 use super::resistance::ResistanceForm;
 use super::track::Track;
+use super::units::kmh_to_mps;
 use super::vehicle::VehicleParams;
 
 /// Standard gravity (m/s²).
@@ -255,7 +256,7 @@ impl Scenario {
     pub fn seed_notch(vehicles: Vec<VehicleParams>, speed_kmh: f64, mu: f64, notch: u8) -> Self {
         Self {
             vehicles,
-            initial_speed_mps: speed_kmh / 3.6,
+            initial_speed_mps: kmh_to_mps(speed_kmh),
             adhesion: Adhesion::Constant(mu),
             braking: Braking {
                 motor: MotorKind::Dc,

@@ -28,6 +28,7 @@ pub use crate::api::error::RequestError;
 
 use crate::api::bounds;
 use crate::engine::scenario::Scenario;
+use crate::engine::units::kmh_to_mps;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -137,7 +138,16 @@ impl PredictRequest {
         let model = self.model.unwrap_or_default().into_options(limits)?;
         let output = self.output.unwrap_or_default().into_output(model.max_time_s, vehicles.len(), limits)?;
         let uncertainty = self.uncertainty.map(|u| u.into_uncertainty(limits)).transpose()?;
-        Ok(Scenario { vehicles, initial_speed_mps: v0 / 3.6, adhesion, braking, track, model, output, uncertainty })
+        Ok(Scenario {
+            vehicles,
+            initial_speed_mps: kmh_to_mps(v0),
+            adhesion,
+            braking,
+            track,
+            model,
+            output,
+            uncertainty,
+        })
     }
 }
 

@@ -1,6 +1,7 @@
 //! Air brake (ch. 2.3.3, 4.2.4): a friction torque on every wheelset, scheduled on speed.
 
 use crate::engine::smooth::{smax, smin, CORNER};
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 
 /// Air-brake schedule: zero above `on_below_kmh`, rising linearly to `torque_nm` at
 /// `full_at_kmh`, constant to the stop.
@@ -27,9 +28,9 @@ impl AirBrake {
     /// (N·m·s/m); the two corners are rounded ([`crate::engine::smooth`]).
     pub fn schedule(&self, speed_mps: f64) -> (f64, f64) {
         let span = self.on_below_kmh - self.full_at_kmh;
-        let x = (self.on_below_kmh - speed_mps * 3.6) / span;
+        let x = (self.on_below_kmh - mps_to_kmh(speed_mps)) / span;
         let (a, da, _) = smin(x, 1.0, self.corner_rounding);
         let (b, db, _) = smax(a, 0.0, self.corner_rounding);
-        (self.torque_nm * b, -self.torque_nm * db * da * 3.6 / span)
+        (self.torque_nm * b, -self.torque_nm * db * da * KMH_PER_MPS / span)
     }
 }

@@ -2,6 +2,7 @@
 //! limits (physics.md §5).
 
 use crate::engine::smooth::{smin, CORNER};
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 
 /// Which traction motors the locomotives have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -65,9 +66,9 @@ impl DcMotor {
     /// Largest axle braking torque available at axle speed `v_mps` = r0·ω, signed to oppose
     /// rotation, with its derivative in v (N·m, N·m·s/m).
     pub fn available_torque(&self, v_mps: f64) -> (f64, f64) {
-        let (s, ds) = self.shape(v_mps * 3.6);
+        let (s, ds) = self.shape(mps_to_kmh(v_mps));
         let k = self.axle_torque_per_amp() * self.peak_current_a;
-        (k * s * v_mps.signum(), k * ds * 3.6)
+        (k * s * v_mps.signum(), k * ds * KMH_PER_MPS)
     }
 }
 
@@ -116,7 +117,7 @@ impl AcMotor {
         let t_max = self.max_axle_torque_nm;
         let (lim, _, d_lim_p) = smin(1.0, self.max_power_w / (t_max * w), self.corner_rounding);
         let d_lim = d_lim_p * (-self.max_power_w / (t_max * w * w));
-        let k = r0 * 3.6 / self.fade_below_kmh;
+        let k = r0 * KMH_PER_MPS / self.fade_below_kmh;
         let (fade, _, d_fade_v) = smin(1.0, w * k, self.corner_rounding);
         if fade <= 0.0 {
             return (0.0, 0.0);
@@ -144,11 +145,12 @@ impl AcMotor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::units::kmh_to_mps;
 
     #[test]
     fn dc_peak_torques_match_chapter_four() {
         let m = DcMotor::default();
-        let peak = m.available_torque(50.0 / 3.6).0;
+        let peak = m.available_torque(kmh_to_mps(50.0)).0;
         assert!((peak - 43_000.0).abs() < 100.0, "{peak}");
         let p: Vec<f64> = super::super::NOTCH_FRACTIONS.iter().map(|p| p * peak / 1000.0).collect();
         assert!((p[0] - 20.9).abs() < 0.1 && (p[1] - 25.1).abs() < 0.1, "{p:?}");
@@ -159,7 +161,7 @@ mod tests {
     fn ac_power_crossover_near_27_kmh() {
         let m = AcMotor::default();
         let w_cross = m.max_power_w / m.max_axle_torque_nm;
-        let v = w_cross * 0.5 * 3.6;
+        let v = mps_to_kmh(w_cross * 0.5);
         assert!((v - 27.0).abs() < 0.5, "crossover at {v} km/h");
         let below = m.available_torque(w_cross * 0.999, 0.5).0;
         let above = m.available_torque(w_cross * 1.001, 0.5).0;

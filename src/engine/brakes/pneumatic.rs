@@ -9,6 +9,7 @@
 //! version m6 are kept here as `STAND_IN_*` so a request can state them.
 
 use crate::engine::scenario::GRAVITY_MPS2;
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 use crate::engine::vehicle::{VehicleKind, VehicleParams};
 
 /// Brake-cylinder pressure the AAR refers the net braking ratio to (kPa): 50 psi.
@@ -350,9 +351,9 @@ impl VehicleAir {
             return (0.0, 0.0);
         }
         // One block per wheel: half the wheelset's normal force, in kN.
-        let (mu, dmu) = self.shoe.friction(v_mps * 3.6, 0.5 * fn_n / 1000.0);
+        let (mu, dmu) = self.shoe.friction(mps_to_kmh(v_mps), 0.5 * fn_n / 1000.0);
         let k = self.friction_factor;
-        (k * mu * fn_n, k * dmu * 3.6 * fn_n)
+        (k * mu * fn_n, k * dmu * KMH_PER_MPS * fn_n)
     }
 }
 

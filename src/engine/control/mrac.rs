@@ -18,6 +18,7 @@
 
 use super::estimator::Measurement;
 use crate::engine::smooth::{smax, smin};
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 
 /// Which axles one controller measures and drives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
@@ -53,14 +54,14 @@ impl Default for DesiredOutput {
 impl DesiredOutput {
     /// u_c at a speed (m/s) and du_c/dv (s/m); linear between the two speeds, corners rounded.
     pub fn at(&self, v_mps: f64) -> (f64, f64) {
-        let v = v_mps * 3.6;
+        let v = mps_to_kmh(v_mps);
         let slope = (self.at_high - self.at_low) / (self.high_kmh - self.low_kmh);
         let line = self.at_low + slope * (v - self.low_kmh);
         let (lo, hi) = (self.at_low.min(self.at_high), self.at_low.max(self.at_high));
         let eps = 0.02 * (hi - lo).max(1e-3);
         let (a, da, _) = smin(line, hi, eps);
         let (b, db, _) = smax(a, lo, eps);
-        (b, db * da * slope * 3.6)
+        (b, db * da * slope * KMH_PER_MPS)
     }
 }
 
@@ -336,13 +337,14 @@ const ANTI_WINDUP_WIDTH: f64 = 1e-4;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::units::kmh_to_mps;
 
     #[test]
     fn desired_output_stand_in() {
         let d = DesiredOutput::default();
-        assert!((d.at(20.0 / 3.6).0 - 0.75).abs() < 1e-3);
-        assert!((d.at(65.0 / 3.6).0 - 0.65).abs() < 1e-3);
-        assert!((d.at(120.0 / 3.6).0 - 0.55).abs() < 1e-3);
+        assert!((d.at(kmh_to_mps(20.0)).0 - 0.75).abs() < 1e-3);
+        assert!((d.at(kmh_to_mps(65.0)).0 - 0.65).abs() < 1e-3);
+        assert!((d.at(kmh_to_mps(120.0)).0 - 0.55).abs() < 1e-3);
         assert!(d.at(10.0).0 <= 0.75 && d.at(10.0).0 >= 0.55);
     }
 

@@ -31,6 +31,7 @@ use crate::engine::brakes::pneumatic::Shoe;
 use crate::engine::control::{MracParams, PidParams};
 use crate::engine::scenario::{Control, Scenario, GRAVITY_MPS2};
 use crate::engine::solver::{Jacobian, System};
+use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
 use crate::engine::vehicle::{VehicleKind, VehicleParams};
 use std::cell::RefCell;
 
@@ -209,8 +210,8 @@ impl RigidModel {
         if fn_n > 0.0 {
             // Composition friction is the same law for every shoe of the group (the per-shoe
             // friction factor is in the sum); smoothed through standstill as each shoe is.
-            let (mu, dmu) = Shoe::Composition.friction(v.abs() * 3.6, 0.0);
-            let (ret, dret) = (mu * fn_n, dmu * 3.6 * fn_n);
+            let (mu, dmu) = Shoe::Composition.friction(mps_to_kmh(v.abs()), 0.0);
+            let (ret, dret) = (mu * fn_n, dmu * KMH_PER_MPS * fn_n);
             f += ret * th;
             dv += dret * v.signum() * th + ret * (1.0 - th * th) / eps;
         }

@@ -10,6 +10,7 @@ use super::model::{Observation, TrainModel};
 use super::prediction::{NotStoppedReason, Prediction};
 use super::scenario::{Fidelity, Scenario, SolverKind};
 use super::solver::{explicit, rosenbrock, Deadline, Flow, Settings, SolveError, Stats, StepView};
+use super::units::KMH_PER_MPS;
 use observer::Observer;
 use record::Recorder;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -25,7 +26,7 @@ pub const LOCKUP_DWELL_S: f64 = 0.25;
 /// Creep statistics (peaks, creepage, time at the limit, lock-up) are taken while the axle
 /// moves faster than this (m/s, 0.5 km/h). Slower, the train is coming to rest: a wheel held
 /// by its brake stops turning a moment before the suspension has settled, which is no slide.
-pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / 3.6;
+pub const CREEP_STATS_MIN_SPEED_MPS: f64 = 0.5 / KMH_PER_MPS;
 
 /// Wall-time allowance for the simulations of one request, and a count of the simulations it
 /// started (for a 504 that names the work done, and for metrics). Clones share the count and

@@ -9,6 +9,7 @@ use crate::engine::prediction::{
 };
 use crate::engine::scenario::{Control, Fidelity, Scenario};
 use crate::engine::solver::Stats;
+use crate::engine::units::mps_to_kmh;
 
 /// Tracking is judged after the brake application transient (ch. 5 check).
 pub(super) const TRACKING_FROM_S: f64 = 10.0;
@@ -276,7 +277,7 @@ impl Recorder {
             not_stopped_reason: self.not_stopped,
             distance_travelled_m: self.stop.map(|s| s.0).unwrap_or(self.last.position_m),
             simulated_time_s: self.stop.map(|s| s.1).unwrap_or(self.last.t),
-            initial_speed_kmh: s.initial_speed_mps * 3.6,
+            initial_speed_kmh: mps_to_kmh(s.initial_speed_mps),
             train_mass_t: s.vehicles.iter().map(|v| v.total_mass_kg()).sum::<f64>() / 1000.0,
             max_normalized_creep: creep.peak_by_axle.iter().flatten().copied().fold(0.0, f64::max),
             peak_normalized_creep_by_axle: creep.peak_by_axle,
@@ -361,7 +362,7 @@ impl Recorder {
 pub(super) fn push_sample(tr: &mut Trace, t: f64, o: &Observation) {
     tr.time_s.push(t);
     tr.distance_m.push(o.front_position_m);
-    tr.speed_kmh.push(o.mean_speed_mps * 3.6);
+    tr.speed_kmh.push(mps_to_kmh(o.mean_speed_mps));
     let first_axle = |m: &Vec<Vec<f64>>| m.first().and_then(|a| a.first()).copied().unwrap_or(0.0);
     tr.braking_torque_nm.push(first_axle(&o.dynamic_torque_nm) + first_axle(&o.air_torque_nm));
     if let Some(i) = o.motor_current_a {

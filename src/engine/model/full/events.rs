@@ -3,6 +3,7 @@
 
 use super::{xw, FullModel, XC};
 use crate::engine::adhesion::{Adhesion, Table};
+use crate::engine::units::kmh_to_mps;
 use crate::engine::vehicle::VehicleKind;
 
 /// How close to a μ step (m) an axle must land to be moved onto it.
@@ -15,7 +16,7 @@ impl FullModel {
     /// Each as (its track position less its displacement (m), the column of its displacement,
     /// the column of its speed): a lumped vehicle's μ is read at its centre, one "axle".
     fn event_axles<'a>(&'a self, y: &'a [f64]) -> impl Iterator<Item = (f64, usize, usize)> + 'a {
-        let air_below = self.scenario.braking.air_brake.map(|a| a.on_below_kmh / 3.6).unwrap_or(0.0);
+        let air_below = self.scenario.braking.air_brake.map(|a| kmh_to_mps(a.on_below_kmh)).unwrap_or(0.0);
         let np = self.n_pos;
         self.cars.iter().flat_map(move |c| {
             let (n, lumped) = if c.lumped.is_some() { (1, true) } else { (c.nws, false) };
