@@ -136,6 +136,19 @@ pub mod var {
     pub const YP: usize = 9;
     /// Number of variables.
     pub const N: usize = 10;
+
+    /// The controller's position-like states in the model's state vector: y_m, q₁, q₂, the
+    /// variables `0..POSITIONS` in this order, each the integral of a rate state.
+    pub const POSITIONS: usize = 3;
+    /// The controller's rate states in the model's state vector: ẏ_m, q̇₁, q̇₂, φ₁, φ₂, the
+    /// variables `POSITIONS..POSITIONS + RATES` in this order (a state estimator's, if any,
+    /// follow them).
+    pub const RATES: usize = 5;
+
+    /// Where variable `v` (a rate state) sits in the controller's block of rate states.
+    pub const fn rate(v: usize) -> usize {
+        v - POSITIONS
+    }
 }
 
 /// One evaluation of a controller: its command and the rates of its five rate states, with

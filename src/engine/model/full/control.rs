@@ -91,7 +91,7 @@ impl FullModel {
             .map(|k| {
                 let (ac, app, uc, duc) = self.controller_inputs(k, t, y, &m.desired, sink.jac.is_some());
                 let r0 = self.cars[k.car].p.wheel_radius_m;
-                let est_off = np + k.u_off + 5;
+                let est_off = np + k.u_off + var::RATES;
                 // y_p as the controller reads it, with its partials as (column, value).
                 let (yp, yp_cols, ratio) = match (&m.measurement, &self.curve) {
                     (Measurement::Estimated(_), Some(curve)) => {
@@ -104,11 +104,11 @@ impl FullModel {
                     _ => self.measured_output(&m.measurement, &ac, t, r0),
                 };
                 let mut z = [0.0; var::N];
-                for j in 0..3 {
+                for j in 0..var::POSITIONS {
                     z[j] = y[k.p_off + j];
                 }
-                for j in 0..5 {
-                    z[3 + j] = y[np + k.u_off + j];
+                for j in 0..var::RATES {
+                    z[var::POSITIONS + j] = y[np + k.u_off + j];
                 }
                 z[var::R] = app * uc;
                 z[var::YP] = yp;
@@ -116,15 +116,16 @@ impl FullModel {
                 let r = m.rates_with(&z, jacobian);
                 // Column of each controller variable; R expands through the speed, y_p through
                 // the contact (ideal) or the slope estimate.
-                let col = |v: usize| if v < 3 { k.p_off + v } else { np + k.u_off + (v - 3) };
-                let expand = |d: &[f64; var::N]| -> [(usize, f64); 16] {
-                    let mut out = [(0usize, 0.0); 16];
-                    for v in 0..8 {
+                let col = |v: usize| if v < var::POSITIONS { k.p_off + v } else { np + k.u_off + var::rate(v) };
+                // By variable: the states', then R's one column, then y_p's seven.
+                let expand = |d: &[f64; var::N]| -> [(usize, f64); var::YP + 7] {
+                    let mut out = [(0usize, 0.0); var::YP + 7];
+                    for v in 0..var::R {
                         out[v] = (col(v), d[v]);
                     }
-                    out[8] = (ac.cols[0], d[var::R] * app * duc);
+                    out[var::R] = (ac.cols[0], d[var::R] * app * duc);
                     for i in 0..7 {
-                        out[9 + i] = (yp_cols[i].0, d[var::YP] * yp_cols[i].1);
+                        out[var::YP + i] = (yp_cols[i].0, d[var::YP] * yp_cols[i].1);
                     }
                     out
                 };
@@ -161,9 +162,9 @@ impl FullModel {
                 let du = expand(&r.d_usat);
                 let mut d_usat = [(0usize, 0.0); 10];
                 // u depends on φ₁, φ₂, r and y_p only.
-                d_usat[0] = du[6];
-                d_usat[1] = du[7];
-                d_usat[2..10].copy_from_slice(&du[8..16]);
+                d_usat[0] = du[var::PHI1];
+                d_usat[1] = du[var::PHI2];
+                d_usat[2..10].copy_from_slice(&du[var::R..]);
                 if let Measurement::Estimated(est) = &m.measurement {
                     self.slope_estimator(est, k, &ac, r0, y, sink);
                 }
@@ -233,7 +234,7 @@ impl FullModel {
     /// wheel and ground speed, and the normal load (undisturbed: the sensor's reading).
     fn slope_estimator(&self, est: &SlopeEstimator, k: &Ctrl, ac: &AxleContact, r0: f64, y: &[f64], sink: &mut Sink) {
         use estimator::var::*;
-        let off = self.n_pos + k.u_off + 5;
+        let off = self.n_pos + k.u_off + var::RATES;
         let (xi, dxi_v, dxi_w) = ac.creepage;
         let mut z = [0.0; N];
         z[..STATES].copy_from_slice(&y[off..off + STATES]);
@@ -256,7 +257,7 @@ impl FullModel {
             for j in 0..4 {
                 partials[b + 2 + j] = (ac.cols[3 + j], ac.d_load[j] * di[LOAD]);
             }
-            sink.apply(&[(k.u_off + 5 + i, 1.0)], rates[i], &partials);
+            sink.apply(&[(k.u_off + var::RATES + i, 1.0)], rates[i], &partials);
         }
     }
 }

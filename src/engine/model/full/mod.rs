@@ -54,8 +54,12 @@ const fn zb(b: usize) -> usize {
 const fn tb(b: usize) -> usize {
     5 + 3 * b
 }
+/// Position states of a multibody vehicle before its wheelsets: carbody and two bogies,
+/// x, z and θ each; wheelset q's x follows at [`xw`], and in the rates its spin ω at
+/// [`Car::om`].
+const BODY_COORDS: usize = 9;
 const fn xw(q: usize) -> usize {
-    9 + q
+    BODY_COORDS + q
 }
 
 /// Absolute tolerance on a wheelset's forward speed and rim speed r0·ω at rtol 1e-6 (m/s).
@@ -99,7 +103,10 @@ impl Law {
     fn sizes(&self) -> (usize, usize) {
         match self {
             Law::Mrac(m) => {
-                (3, if matches!(m.measurement, Measurement::Estimated(_)) { 5 + estimator::var::STATES } else { 5 })
+                use crate::engine::control::mrac::var::{POSITIONS, RATES};
+                let slope_states =
+                    if matches!(m.measurement, Measurement::Estimated(_)) { estimator::var::STATES } else { 0 };
+                (POSITIONS, RATES + slope_states)
             }
             Law::Pid(_) => (0, 2),
         }
@@ -156,7 +163,7 @@ impl Car {
         if self.lumped.is_some() {
             1
         } else {
-            9 + self.nws
+            BODY_COORDS + self.nws
         }
     }
     /// Rate states of the vehicle.
@@ -164,11 +171,11 @@ impl Car {
         if self.lumped.is_some() {
             1
         } else {
-            9 + 2 * self.nws
+            BODY_COORDS + 2 * self.nws
         }
     }
     fn om(&self, q: usize) -> usize {
-        9 + self.nws + q
+        BODY_COORDS + self.nws + q
     }
 }
 

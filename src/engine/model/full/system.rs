@@ -67,12 +67,15 @@ impl System for FullModel {
                 // fast, well-damped motion matters to the distance only through its mean, and
                 // vertical and pitch states only through the axle loads (1e-6 m on a primary
                 // spring is 120 N of a 320 kN axle load).
-                let (pa, va) = match j {
-                    XC => (1e-4, 1e-5),
-                    3 | 6 => (1e-4, 1e-4),
-                    ZC | 4 | 7 => (1e-6, 1e-5),
-                    TC | 5 | 8 => (1e-6, 1e-5),
-                    _ => (1e-4, WHEEL_VELOCITY_ATOL),
+                let bogies = |coord: fn(usize) -> usize| (0..2).any(|b| j == coord(b));
+                let (pa, va) = if j == XC {
+                    (1e-4, 1e-5)
+                } else if bogies(xb) {
+                    (1e-4, 1e-4)
+                } else if j == ZC || bogies(zb) || j == TC || bogies(tb) {
+                    (1e-6, 1e-5)
+                } else {
+                    (1e-4, WHEEL_VELOCITY_ATOL)
                 };
                 a[c.p_off + j] = pa * s;
                 a[np + c.u_off + j] = va * s;
@@ -87,14 +90,16 @@ impl System for FullModel {
         for k in &self.ctrls {
             match &self.law {
                 Some(Law::Mrac(_)) => {
-                    for j in 0..3 {
+                    use crate::engine::control::mrac::var::{rate, PHI1, PHI2, POSITIONS};
+                    // y_m, q₁, q₂ and their rates.
+                    for j in 0..POSITIONS {
                         a[k.p_off + j] = 1e-5 * s;
                     }
-                    for j in 0..3 {
+                    for j in 0..POSITIONS {
                         a[np + k.u_off + j] = 1e-4 * s;
                     }
                     // φ₁, φ₂ matter only through u = φ₁r − φ₂y_p: 1e-3 is 0.1 % of the command.
-                    for j in 3..5 {
+                    for j in [rate(PHI1), rate(PHI2)] {
                         a[np + k.u_off + j] = 1e-3 * s;
                     }
                     if self.estimates_slope() {
@@ -102,7 +107,7 @@ impl System for FullModel {
                         // square creepage rate and σ (about 50; 1e-3 of σ is 1e-5 of y_p at the
                         // target).
                         use estimator::var::*;
-                        let e = np + k.u_off + 5;
+                        let e = np + k.u_off + crate::engine::control::mrac::var::RATES;
                         let states = [
                             (C1, 1.0),
                             (C2, 1.0),
@@ -188,14 +193,15 @@ impl TrainModel for FullModel {
         }
         if let Some(Law::Mrac(m)) = &self.law {
             for k in &self.ctrls {
-                y[np + k.u_off + 3] = m.initial_phi1;
-                y[np + k.u_off + 4] = m.initial_phi2;
+                use crate::engine::control::mrac::var::{rate, PHI1, PHI2, RATES};
+                y[np + k.u_off + rate(PHI1)] = m.initial_phi1;
+                y[np + k.u_off + rate(PHI2)] = m.initial_phi2;
                 if let (Some(curve), true) = (&self.curve, self.estimates_slope()) {
                     // No torque, no creep, the wheel rolling at the train's speed, and the
                     // slope of the linear creep region: the table's first row.
                     use estimator::var::*;
                     let r0 = self.cars[k.car].p.wheel_radius_m;
-                    let e = np + k.u_off + 5;
+                    let e = np + k.u_off + RATES;
                     y[e + N1] = self.cars[k.car].n0_n;
                     y[e + N2] = y[e + N1];
                     y[e + SIGMA] = 1.0 / (r0 * curve.first_ratio_per_m());

@@ -50,8 +50,8 @@ fn perturbed_state(m: &FullModel) -> Vec<f64> {
     for c in &m.cars {
         for j in 0..c.np() {
             let (dp, dv) = match j {
-                XC | 3 | 6 => (0.05, 0.05),
-                _ if j >= 9 => (0.05, 0.05),
+                _ if j == XC || j == xb(0) || j == xb(1) => (0.05, 0.05),
+                _ if j >= xw(0) => (0.05, 0.05),
                 _ => (1e-4, 1e-3),
             };
             y[c.p_off + j] += dp * rnd();
