@@ -1,6 +1,28 @@
 //! Shared pieces of the force evaluation: accumulating a force into rates and Jacobian rows.
 
+use super::{Observation, WorkTerms};
 use crate::engine::solver::Jacobian;
+
+/// One evaluation's time and outputs, passed together to each force: the rates and partials,
+/// the energy audit's power terms, and the observation when the pass fills one.
+pub struct Pass<'p, 's> {
+    /// Time (s).
+    pub t: f64,
+    /// Where the rates and partials go.
+    pub sink: &'p mut Sink<'s>,
+    /// The audit's power terms, summed over the forces.
+    pub power: WorkTerms,
+    /// The observation, when the pass fills one.
+    pub obs: Option<&'p mut Observation>,
+}
+
+impl Pass<'_, '_> {
+    /// The observation, reborrowed for one force.
+    #[inline]
+    pub fn obs(&mut self) -> Option<&mut Observation> {
+        self.obs.as_deref_mut()
+    }
+}
 
 /// Where rates and Jacobian entries go during one evaluation.
 pub struct Sink<'a> {

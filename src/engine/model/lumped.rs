@@ -13,8 +13,8 @@
 //! verdict independent of the fidelity.
 
 use super::environment::Environment;
-use super::forces::Sink;
-use super::{Observation, WorkTerms};
+use super::forces::Pass;
+use super::Observation;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::contact::normalized_creep;
 use crate::engine::coupler::CouplerForce;
@@ -127,6 +127,20 @@ pub struct Cols {
     pub v: usize,
     /// Row of v̇ in the u block.
     pub row: usize,
+}
+
+/// What a lumped vehicle's forces read at one (t, y): the wheel it meets, its dynamic brake,
+/// its couplers' net pull and its axles' loads.
+#[derive(Clone, Copy)]
+pub struct Meeting<'a> {
+    /// The wheel–rail conditions and friction brakes.
+    pub wheel: &'a Wheel,
+    /// The dynamic brake (none on a wagon).
+    pub dynb: &'a DynamicBrake,
+    /// The couplers' net pull.
+    pub pull: &'a Pull,
+    /// The axles' loads under that pull ([`Lumped::loads`]).
+    pub loads: &'a Loads,
 }
 
 /// What one axle of a lumped vehicle meets at speed v: μ, the adhesion cap, and the friction
@@ -292,7 +306,6 @@ impl Lumped {
     /// loads where axles slide: the deceleration is taken from the rail forces at the static
     /// loads (exact while every axle rolls or every one slides, since the transfers sum to
     /// zero), then each axle's load follows from it ([`Lumped::transfer`]).
-    #[allow(clippy::too_many_arguments)]
     pub fn loads(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
         let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, x, v, w, dynb);
         let k = self.axles as f64;
@@ -387,7 +400,6 @@ impl Lumped {
     /// [`Lumped::loads`] under the couplers' `pull`: every axle's creep force (carrying the
     /// brakes up to its μN), rolling resistance and drag, and apart from them the grade and
     /// curves, each with its partials in y (`at` its columns). Couplers are the caller's.
-    #[allow(clippy::too_many_arguments)]
     pub fn force(
         &self,
         env: &Environment,
@@ -474,26 +486,14 @@ impl Lumped {
     }
 
     /// Applies the vehicle's own forces ([`Lumped::force`]) to its v row at
-    /// [`Loads::mass_kg`], adds their power to `power` and, when asked, fills the vehicle's
+    /// [`Loads::mass_kg`], adds their power to the pass's and, when asked, fills the vehicle's
     /// axles in the observation. Couplers are the caller's.
-    #[allow(clippy::too_many_arguments)]
-    pub fn apply(
-        &self,
-        env: &Environment,
-        t: f64,
-        at: Cols,
-        y: &[f64],
-        w: &Wheel,
-        dynb: &DynamicBrake,
-        pull: &Pull,
-        ld: &Loads,
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-        obs: Option<&mut Observation>,
-    ) {
+    pub fn apply(&self, env: &Environment, at: Cols, y: &[f64], meets: Meeting, pass: &mut Pass) {
+        let Meeting { wheel: w, dynb, pull, loads: ld } = meets;
         let v = y[at.v];
         let m = ld.mass_kg;
         let f = self.force(env, at, w, dynb, pull, ld);
+        let Pass { sink, power, .. } = pass;
         sink.apply(&[(at.row, -1.0 / m)], f.rail_n, &f.rail_partials);
         // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
         // sliding one's is the creep's.
@@ -504,26 +504,25 @@ impl Lumped {
             sink.apply(&[(at.row, -1.0 / m)], f.grade_n, &[(at.x, f.d_grade)]);
             power.resistance_j += f.grade_n * v;
         }
-        if let Some(o) = obs {
-            self.observe_axles(env, t, v, w, dynb, ld, Creepage::Kalker, o);
+        let t = pass.t;
+        if let Some(o) = pass.obs() {
+            self.observe_axles(env, t, v, meets, Creepage::Kalker, o);
         }
     }
 
     /// Fills the vehicle's axles, its share of the shoe force and its cylinder pressure in the
-    /// observation, at speed v meeting `w` with its axles under `ld`, the rolling axles'
-    /// creepage as `creepage` says.
-    #[allow(clippy::too_many_arguments)]
+    /// observation, at speed v meeting what `meets` says, the rolling axles' creepage as
+    /// `creepage` says.
     pub fn observe_axles(
         &self,
         env: &Environment,
         t: f64,
         v: f64,
-        w: &Wheel,
-        dynb: &DynamicBrake,
-        ld: &Loads,
+        meets: Meeting,
         creepage: Creepage,
         o: &mut Observation,
     ) {
+        let Meeting { wheel: w, dynb, loads: ld, .. } = meets;
         let n_ax = self.axles.min(MAX_AXLES);
         let demand = ld.demand_n;
         let i = self.index;

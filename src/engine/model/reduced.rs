@@ -6,12 +6,13 @@
 //! resistances, brakes and μ follow the same laws as the full model.
 
 use super::environment::Environment;
-use super::forces::Sink;
-use super::lumped::{Cols, Lumped, Pull};
+use super::forces::{Pass, Sink};
+use super::lumped::{Cols, Lumped, Meeting, Pull};
 use super::tracking::{RefCols, TrackingBrakes};
 use super::{Observation, StepEndObservation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::control::{MracParams, PidParams};
+use crate::engine::coupler::CouplerForce;
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::Control;
 use crate::engine::scenario::Scenario;
@@ -77,60 +78,78 @@ impl ReducedModel {
         }
     }
 
-    fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
+    fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, obs: Option<&mut Observation>) {
         let n = self.cars.len();
         let np = n + self.n_ctrl;
-        let ds = &self.scenario.model.disturbances;
         // A lumped vehicle's energy terms; the reduced model keeps no audit.
-        let mut power = WorkTerms::default();
-        let mut front_coupler: Option<crate::engine::coupler::CouplerForce> = None;
+        let mut pass = Pass { t, sink, power: WorkTerms::default(), obs };
+        let mut front_coupler: Option<CouplerForce> = None;
         for i in 0..n {
             let p = &self.cars[i];
             let lv = &self.lumped[i];
             let (x, v) = (y[i], y[np + i]);
             let w = lv.wheel(&self.scenario, &self.env, t, x, v);
             let rc = self.tracking.controller_of(i).map(|k| RefCols { ym: n + k, ymd: np + n + k, row: n + k });
-            let dynb = self.tracking.brake(&self.scenario, i, p, t, y, np + i, rc, lv.n0_n, &w, sink);
+            let dynb = self.tracking.brake(&self.scenario, i, p, t, y, np + i, rc, lv.n0_n, &w, pass.sink);
             let cols = Cols { x: i, v: np + i, row: i };
-            let rear = (i + 1 < n).then(|| {
-                let mut cp = self.env.coupler.force(x - y[i + 1], v - y[np + i + 1]);
-                let fc = disturbance::factor(ds, Target::CouplerStiffnessAndDamping, t);
-                cp.force_n *= fc;
-                cp.d_disp *= fc;
-                cp.d_rate *= fc;
-                cp
-            });
+            let rear = self.coupler_behind(i, t, y);
             let pull = Pull::new(
                 cols,
                 front_coupler.map(|cp| (cp, Cols { x: i - 1, v: np + i - 1, row: i - 1 })),
                 rear.map(|cp| (cp, Cols { x: i + 1, v: np + i + 1, row: i + 1 })),
             );
             let ld = lv.loads(&self.env, x, v, &w, &dynb, &pull);
-            lv.apply(&self.env, t, cols, y, &w, &dynb, &pull, &ld, sink, &mut power, obs.as_deref_mut());
-            let m = ld.mass_kg;
-            // Each row takes both its couplers in its own turn, at its own mass (which depends on
-            // whether its wheels slide): the front coupler's force was found in the turn before.
-            if let Some(cp) = front_coupler.take() {
-                sink.apply(
-                    &[(i, 1.0 / m)],
-                    cp.force_n,
-                    &[(i - 1, cp.d_disp), (i, -cp.d_disp), (np + i - 1, cp.d_rate), (np + i, -cp.d_rate)],
-                );
-            }
-            if let Some(cp) = rear {
-                sink.apply(
-                    &[(i, -1.0 / m)],
-                    cp.force_n,
-                    &[(i, cp.d_disp), (i + 1, -cp.d_disp), (np + i, cp.d_rate), (np + i + 1, -cp.d_rate)],
-                );
-                if let Some(o) = obs.as_deref_mut() {
-                    o.coupler_force_n[i] = cp.force_n;
-                }
-                front_coupler = Some(cp);
-            }
-            if let Some(o) = obs.as_deref_mut() {
+            lv.apply(&self.env, cols, y, Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld }, &mut pass);
+            self.apply_couplers(i, ld.mass_kg, front_coupler.take(), rear.as_ref(), &mut pass);
+            front_coupler = rear;
+            if let Some(o) = pass.obs() {
                 let ym = rc.map(|c| y[c.ym]);
                 self.tracking.observe(&self.scenario, i, p, t, v, ym, &w, &dynb, o);
+            }
+        }
+    }
+
+    /// The coupler between vehicle i and the one behind it (none behind the last), with the
+    /// chapter-6 factor.
+    fn coupler_behind(&self, i: usize, t: f64, y: &[f64]) -> Option<CouplerForce> {
+        let np = self.cars.len() + self.n_ctrl;
+        (i + 1 < self.cars.len()).then(|| {
+            let mut cp = self.env.coupler.force(y[i] - y[i + 1], y[np + i] - y[np + i + 1]);
+            let fc = disturbance::factor(&self.scenario.model.disturbances, Target::CouplerStiffnessAndDamping, t);
+            cp.force_n *= fc;
+            cp.d_disp *= fc;
+            cp.d_rate *= fc;
+            cp
+        })
+    }
+
+    /// Vehicle i's couplers on its own row at its mass `m` (which depends on whether its wheels
+    /// slide): each row takes both in its own turn, the front one's force found in the turn
+    /// before.
+    fn apply_couplers(
+        &self,
+        i: usize,
+        m: f64,
+        front: Option<CouplerForce>,
+        rear: Option<&CouplerForce>,
+        pass: &mut Pass,
+    ) {
+        let np = self.cars.len() + self.n_ctrl;
+        if let Some(cp) = front {
+            pass.sink.apply(
+                &[(i, 1.0 / m)],
+                cp.force_n,
+                &[(i - 1, cp.d_disp), (i, -cp.d_disp), (np + i - 1, cp.d_rate), (np + i, -cp.d_rate)],
+            );
+        }
+        if let Some(cp) = rear {
+            pass.sink.apply(
+                &[(i, -1.0 / m)],
+                cp.force_n,
+                &[(i, cp.d_disp), (i + 1, -cp.d_disp), (np + i, cp.d_rate), (np + i + 1, -cp.d_rate)],
+            );
+            if let Some(o) = pass.obs() {
+                o.coupler_force_n[i] = cp.force_n;
             }
         }
     }

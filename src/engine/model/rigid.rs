@@ -23,7 +23,7 @@
 
 use super::environment::Environment;
 use super::forces::Sink;
-use super::lumped::{Cols, Creepage, DynamicBrake, Lumped};
+use super::lumped::{Cols, Creepage, DynamicBrake, Lumped, Meeting};
 use super::tracking::{RefCols, TrackingBrakes};
 use super::{Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
@@ -355,7 +355,8 @@ impl TrainModel for RigidModel {
             let f = l.force(&self.env, at, &w, &dynb, &pull, &ld);
             let alone = self.single.binary_search(&i).is_ok();
             let creepage = if alone { Creepage::Kalker } else { Creepage::SlidingOnly };
-            l.observe_axles(&self.env, t, v, &w, &dynb, &ld, creepage, o);
+            let meets = Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld };
+            l.observe_axles(&self.env, t, v, meets, creepage, o);
             self.tracking.observe(&self.scenario, i, p, t, v, rc.map(|c| y[c.ym]), &w, &dynb, o);
             if !alone && ld.slides.iter().take(l.axles).any(|&b| b) {
                 let mut slid = self.slid.borrow_mut();

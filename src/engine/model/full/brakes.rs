@@ -1,7 +1,7 @@
 //! Brake torques on a wheelset's spin equation (ch. 2.3.2, 2.3.3, 4.2.3, 4.2.4): the dynamic
 //! brake of a locomotive axle under its notch, torque ramp or controller, and the air brake.
 
-use super::super::forces::Sink;
+use super::super::forces::Pass;
 use super::evaluate::At;
 use super::{xw, CtrlOut, FullModel};
 use crate::engine::brakes::MotorKind;
@@ -56,17 +56,16 @@ impl FullModel {
 
     /// Applies axle q's brake torques to its spin row; returns the dynamic and the friction-brake
     /// torque (N·m, opposing rotation) and the shoe's retarding force (N).
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn brake_torques(
         &self,
         at: &At,
         i: usize,
         q: usize,
-        t: f64,
         (v, om): (f64, f64),
         ctrl_out: &[CtrlOut],
-        sink: &mut Sink,
+        pass: &mut Pass,
     ) -> (f64, f64, f64) {
+        let (t, sink) = (pass.t, &mut *pass.sink);
         let c = at.c;
         let p = &c.p;
         let (iw, r0) = (p.wheelset_inertia_kgm2, p.wheel_radius_m);

@@ -2,8 +2,8 @@
 //! Jacobian rows (through [`Sink`]) and, when asked, the observation. The order of the forces
 //! is the order of the Jacobian's entries, fixed by the first evaluation.
 
-use super::super::forces::Sink;
-use super::super::lumped::{Cols, DynamicBrake, Loads, Lumped, Pull, Wheel};
+use super::super::forces::{Pass, Sink};
+use super::super::lumped::{Cols, DynamicBrake, Loads, Lumped, Meeting, Pull, Wheel};
 use super::super::{Observation, WorkTerms};
 use super::{tb, xb, xw, zb, Car, CtrlOut, FullModel, TC, XC, ZC};
 use crate::engine::brakes::MotorKind;
@@ -70,10 +70,10 @@ impl Springs {
 
 impl FullModel {
     /// Core evaluation shared by rates, Jacobian and observation.
-    pub(super) fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, mut obs: Option<&mut Observation>) {
-        let mut power = WorkTerms::default();
+    pub(super) fn evaluate(&self, t: f64, y: &[f64], sink: &mut Sink, obs: Option<&mut Observation>) {
         let ctrl_out = self.controllers(t, y, sink);
-        if let Some(o) = obs.as_deref_mut() {
+        let mut pass = Pass { t, sink, power: WorkTerms::default(), obs };
+        if let Some(o) = pass.obs() {
             o.controllers.clear();
             o.controllers.extend(ctrl_out.iter().map(|c| c.obs.clone()));
         }
@@ -84,36 +84,36 @@ impl FullModel {
             let at = At { c, np: self.n_pos, y };
             if let Some(l) = &c.lumped {
                 let st = next_state.take().unwrap_or_else(|| self.lumped_state(i, l, t, y));
-                self.lumped_vehicle(&at, l, &st, i, t, sink, &mut power, obs.as_deref_mut());
+                self.lumped_vehicle(&at, l, &st, i, &mut pass);
                 if i + 1 < self.cars.len() {
-                    next_state =
-                        self.coupler_to_next(&at, i, t, Some(st.loads.mass_kg), sink, &mut power, obs.as_deref_mut());
+                    next_state = self.coupler_to_next(&at, i, Some(st.loads.mass_kg), &mut pass);
                 }
                 continue;
             }
             let springs = Springs::of(&c.p, self.dist(Target::PrimarySuspension, t));
             let k = c.p.axles_per_bogie;
             for b in 0..2 {
-                self.secondary_suspension(&at, &springs, b, sink, &mut power);
+                self.secondary_suspension(&at, &springs, b, &mut pass);
                 for j in 0..k {
                     let q = b * k + j;
-                    self.primary_suspension(&at, &springs, b, j, q, sink, &mut power);
-                    self.wheelset(&at, i, q, t, &ctrl_out, sink, &mut power, obs.as_deref_mut());
+                    self.primary_suspension(&at, &springs, b, j, q, &mut pass);
+                    self.wheelset(&at, i, q, &ctrl_out, &mut pass);
                 }
             }
-            self.aero_drag(&at, sink, &mut power);
+            self.aero_drag(&at, &mut pass);
             if !self.env.level {
-                self.grade_and_curves(&at, sink, &mut power);
+                self.grade_and_curves(&at, &mut pass);
             }
             if i + 1 < self.cars.len() {
-                next_state = self.coupler_to_next(&at, i, t, None, sink, &mut power, obs.as_deref_mut());
+                next_state = self.coupler_to_next(&at, i, None, &mut pass);
             }
         }
         if let Some(a) = self.audit_off {
-            sink.dudt[a] += power.brakes_j;
-            sink.dudt[a + 1] += power.resistance_j;
-            sink.dudt[a + 2] += power.creep_j;
-            sink.dudt[a + 3] += power.dampers_j;
+            let (dudt, power) = (&mut pass.sink.dudt, &pass.power);
+            dudt[a] += power.brakes_j;
+            dudt[a + 1] += power.resistance_j;
+            dudt[a + 2] += power.creep_j;
+            dudt[a + 3] += power.dampers_j;
         }
     }
 
@@ -154,24 +154,14 @@ impl FullModel {
     /// A lumped vehicle under hybrid fidelity in state `st`: no dynamic brake (only
     /// locomotives have one, and they stay multibody), the friction brakes carried by
     /// quasi-static spin.
-    #[allow(clippy::too_many_arguments)]
-    fn lumped_vehicle(
-        &self,
-        at: &At,
-        l: &Lumped,
-        st: &LumpedState,
-        i: usize,
-        t: f64,
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-        mut obs: Option<&mut Observation>,
-    ) {
+    fn lumped_vehicle(&self, at: &At, l: &Lumped, st: &LumpedState, i: usize, pass: &mut Pass) {
         let v = at.vel(XC);
         let cols = Cols { x: at.p(XC), v: at.u(XC), row: at.r(XC) };
         // The coupler from the front applied this vehicle's share at the same mass.
         let dynb = DynamicBrake::default();
-        l.apply(&self.env, t, cols, at.y, &st.wheel, &dynb, &st.pull, &st.loads, sink, power, obs.as_deref_mut());
-        if let (Some(o), 0) = (obs, i) {
+        let meets = Meeting { wheel: &st.wheel, dynb: &dynb, pull: &st.pull, loads: &st.loads };
+        l.apply(&self.env, cols, at.y, meets, pass);
+        if let (Some(o), 0) = (pass.obs(), i) {
             // A wagon at the front: no motor, as the multibody wagon reports it.
             let b = &self.scenario.braking;
             match b.motor {
@@ -182,7 +172,8 @@ impl FullModel {
     }
 
     /// Secondary suspension between the carbody and bogie b, in x (eq 3.2/3.6) and z.
-    fn secondary_suspension(&self, at: &At, sp: &Springs, b: usize, sink: &mut Sink, power: &mut WorkTerms) {
+    fn secondary_suspension(&self, at: &At, sp: &Springs, b: usize, pass: &mut Pass) {
+        let Pass { sink, power, .. } = pass;
         let p = &at.c.p;
         let (mc, ic) = (p.carbody_mass_kg, p.carbody_pitch_inertia_kgm2);
         let (mb, ib) = (p.bogie_mass_kg, p.bogie_pitch_inertia_kgm2);
@@ -218,17 +209,8 @@ impl FullModel {
     }
 
     /// Primary suspension between bogie b and its j-th wheelset q, in x (eq 3.10) and z.
-    #[allow(clippy::too_many_arguments)]
-    fn primary_suspension(
-        &self,
-        at: &At,
-        sp: &Springs,
-        b: usize,
-        j: usize,
-        q: usize,
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-    ) {
+    fn primary_suspension(&self, at: &At, sp: &Springs, b: usize, j: usize, q: usize, pass: &mut Pass) {
+        let Pass { sink, power, .. } = pass;
         let p = &at.c.p;
         let (mb, ib, mw, h3) = (p.bogie_mass_kg, p.bogie_pitch_inertia_kgm2, p.wheelset_mass_kg, p.primary_height_m);
         let lam = p.axle_lever_m(j);
@@ -255,18 +237,8 @@ impl FullModel {
 
     /// Wheelset q of vehicle i, eq 3.13/3.14: creep on both wheels (N = N0 + R_q), rolling
     /// resistance, brake torques on the spin.
-    #[allow(clippy::too_many_arguments)]
-    fn wheelset(
-        &self,
-        at: &At,
-        i: usize,
-        q: usize,
-        t: f64,
-        ctrl_out: &[CtrlOut],
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-        obs: Option<&mut Observation>,
-    ) {
+    fn wheelset(&self, at: &At, i: usize, q: usize, ctrl_out: &[CtrlOut], pass: &mut Pass) {
+        let t = pass.t;
         let c = at.c;
         let (mw, iw, r0) = (c.p.wheelset_mass_kg, c.p.wheelset_inertia_kgm2, c.p.wheel_radius_m);
         // The axle a controller measures had its contact evaluated by the controller, at the
@@ -276,23 +248,23 @@ impl FullModel {
         let ac = match measured {
             Some(k) => &ctrl_out[k].ac,
             None => {
-                computed = self.axle_contact(t, at.y, c, q, sink.jac.is_some());
+                computed = self.axle_contact(t, at.y, c, q, pass.sink.jac.is_some());
                 &computed
             }
         };
         let (v, om) = (ac.v, ac.om);
         let cf = ac.cf;
         let creep_partials: [(usize, f64); 7] = std::array::from_fn(|i| (ac.cols[i], ac.d_force[i]));
-        sink.apply(&[(at.r(xw(q)), 2.0 / mw), (at.r(c.om(q)), -2.0 * r0 / iw)], cf.force_n, &creep_partials);
+        pass.sink.apply(&[(at.r(xw(q)), 2.0 / mw), (at.r(c.om(q)), -2.0 * r0 / iw)], cf.force_n, &creep_partials);
         // Creep power on translation and spin: 2F(V − r0ω) ≤ 0.
-        power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
+        pass.power.creep_j -= 2.0 * cf.force_n * (v - r0 * om);
         // Rolling resistance, eq 4.3 / AREMA, once per wheelset (M_rr = 0).
         let (frr, dfrr) = self.env.rolling.force(c.w_ws_t, v, self.env.eps_coulomb_mps);
-        sink.apply(&[(at.r(xw(q)), -1.0 / mw)], frr, &[(at.u(xw(q)), dfrr)]);
-        power.resistance_j += frr * v;
-        let (tdb, tab, shoe_n) = self.brake_torques(at, i, q, t, (v, om), ctrl_out, sink);
-        power.brakes_j += (tdb + tab) * om;
-        if let Some(o) = obs {
+        pass.sink.apply(&[(at.r(xw(q)), -1.0 / mw)], frr, &[(at.u(xw(q)), dfrr)]);
+        pass.power.resistance_j += frr * v;
+        let (tdb, tab, shoe_n) = self.brake_torques(at, i, q, (v, om), ctrl_out, pass);
+        pass.power.brakes_j += (tdb + tab) * om;
+        if let Some(o) = pass.obs() {
             o.normalized_creep[i][q] = cf.normalized;
             o.creepage[i][q] = (v - r0 * om) / v.abs().max(self.v_low());
             o.axle_load_n[i][q] = ac.n_axle;
@@ -315,49 +287,41 @@ impl FullModel {
     }
 
     /// Aerodynamic drag on the carbody (eq 3.1, 4.5).
-    fn aero_drag(&self, at: &At, sink: &mut Sink, power: &mut WorkTerms) {
+    fn aero_drag(&self, at: &At, pass: &mut Pass) {
         let c = at.c;
         if c.drag > 0.0 {
             let v = at.vel(XC);
-            sink.apply(
+            pass.sink.apply(
                 &[(at.r(XC), -1.0 / c.p.carbody_mass_kg)],
                 c.drag * v * v.abs(),
                 &[(at.u(XC), 2.0 * c.drag * v.abs())],
             );
-            power.resistance_j += c.drag * v * v.abs() * v;
+            pass.power.resistance_j += c.drag * v * v.abs() * v;
         }
     }
 
     /// Grade and curvature (eq 2.22) under each body of the vehicle, at its own position.
-    fn grade_and_curves(&self, at: &At, sink: &mut Sink, power: &mut WorkTerms) {
+    fn grade_and_curves(&self, at: &At, pass: &mut Pass) {
         let p = &at.c.p;
-        let mut body = |j: usize, offset: f64, m: f64, sink: &mut Sink| {
+        let Pass { sink, power, .. } = pass;
+        let mut body = |j: usize, offset: f64, m: f64| {
             let (f, df) = self.env.track.force_at(at.c.x0_m + offset + at.pos(j), m, GRAVITY_MPS2);
             sink.apply(&[(at.r(j), -1.0 / m)], f, &[(at.p(j), df)]);
             power.resistance_j += f * at.vel(j);
         };
-        body(XC, 0.0, p.carbody_mass_kg, sink);
-        body(xb(0), p.bogie_half_spacing_m, p.bogie_mass_kg, sink);
-        body(xb(1), -p.bogie_half_spacing_m, p.bogie_mass_kg, sink);
+        body(XC, 0.0, p.carbody_mass_kg);
+        body(xb(0), p.bogie_half_spacing_m, p.bogie_mass_kg);
+        body(xb(1), -p.bogie_half_spacing_m, p.bogie_mass_kg);
         for q in 0..at.c.nws {
-            body(xw(q), p.wheelset_offset_m(q), p.wheelset_mass_kg, sink);
+            body(xw(q), p.wheelset_offset_m(q), p.wheelset_mass_kg);
         }
     }
 
     /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8), pitching both at h4. A lumped
     /// vehicle i passes the mass of its [`Loads`]; a lumped vehicle i + 1's state, found for
     /// its mass, is returned for its own turn.
-    #[allow(clippy::too_many_arguments)]
-    fn coupler_to_next(
-        &self,
-        at: &At,
-        i: usize,
-        t: f64,
-        lumped_mass_kg: Option<f64>,
-        sink: &mut Sink,
-        power: &mut WorkTerms,
-        obs: Option<&mut Observation>,
-    ) -> Option<LumpedState> {
+    fn coupler_to_next(&self, at: &At, i: usize, lumped_mass_kg: Option<f64>, pass: &mut Pass) -> Option<LumpedState> {
+        let t = pass.t;
         let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
         let cp = self.coupler(i, t, at.y);
         // The coupler pulls a multibody vehicle's carbody and pitches it at h4; a lumped one it
@@ -390,13 +354,13 @@ impl FullModel {
                 }
             }
         }
-        sink.apply(
+        pass.sink.apply(
             &targets[..n_t],
             cp.force_n,
             &[(at.p(XC), cp.d_disp), (next.p(XC), -cp.d_disp), (at.u(XC), cp.d_rate), (next.u(XC), -cp.d_rate)],
         );
-        power.dampers_j += cp.damper_power_w;
-        if let Some(o) = obs {
+        pass.power.dampers_j += cp.damper_power_w;
+        if let Some(o) = pass.obs() {
             o.coupler_force_n[i] = cp.force_n;
         }
         next_state
