@@ -8,7 +8,7 @@
 use super::environment::Environment;
 use super::forces::{Pass, Sink};
 use super::lumped::{Cols, Lumped, Meeting, Pull};
-use super::tracking::{RefCols, TrackingBrakes};
+use super::tracking::{Braked, RefCols, TrackingBrakes};
 use super::{Observation, StepEndObservation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::control::{MracParams, PidParams};
@@ -90,7 +90,8 @@ impl ReducedModel {
             let (x, v) = (y[i], y[np + i]);
             let w = lv.wheel(&self.scenario, &self.env, t, x, v);
             let rc = self.tracking.controller_of(i).map(|k| RefCols { ym: n + k, ymd: np + n + k, row: n + k });
-            let dynb = self.tracking.brake(&self.scenario, i, p, t, y, np + i, rc, lv.n0_n, &w, pass.sink);
+            let braked = Braked { i, p, n0_n: lv.n0_n, v_col: np + i, rc, w: &w };
+            let dynb = self.tracking.brake(&self.scenario, braked, t, y, pass.sink);
             let cols = Cols { x: i, v: np + i, row: i };
             let rear = self.coupler_behind(i, t, y);
             let pull = Pull::new(
@@ -103,8 +104,7 @@ impl ReducedModel {
             self.apply_couplers(i, ld.mass_kg, front_coupler.take(), rear.as_ref(), &mut pass);
             front_coupler = rear;
             if let Some(o) = pass.obs() {
-                let ym = rc.map(|c| y[c.ym]);
-                self.tracking.observe(&self.scenario, i, p, t, v, ym, &w, &dynb, o);
+                self.tracking.observe(&self.scenario, braked, t, y, &dynb, o);
             }
         }
     }

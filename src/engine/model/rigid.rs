@@ -24,7 +24,7 @@
 use super::environment::Environment;
 use super::forces::Sink;
 use super::lumped::{Cols, Creepage, DynamicBrake, Lumped, Meeting};
-use super::tracking::{RefCols, TrackingBrakes};
+use super::tracking::{Braked, RefCols, TrackingBrakes};
 use super::{Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::pneumatic::Shoe;
@@ -245,7 +245,8 @@ impl RigidModel {
         for &i in &self.single {
             let (p, l) = (&self.cars[i], &self.lumped[i]);
             let w = l.wheel(&self.scenario, &self.env, t, s, v);
-            let dynb = self.tracking.brake(&self.scenario, i, p, t, y, at.v, self.ref_cols(i), l.n0_n, &w, sink);
+            let braked = Braked { i, p, n0_n: l.n0_n, v_col: at.v, rc: self.ref_cols(i), w: &w };
+            let dynb = self.tracking.brake(&self.scenario, braked, t, y, sink);
             let (f, m) = l.static_force(&self.env, s, v, &w, &dynb);
             f0 += f;
             m0 += m;
@@ -348,8 +349,8 @@ impl TrainModel for RigidModel {
         let mut kinetic = 0.0;
         for (i, (p, l)) in self.cars.iter().zip(&self.lumped).enumerate() {
             let w = l.wheel(&self.scenario, &self.env, t, s, v);
-            let rc = self.ref_cols(i);
-            let dynb: DynamicBrake = self.tracking.brake(&self.scenario, i, p, t, y, at.v, rc, l.n0_n, &w, &mut sink);
+            let braked = Braked { i, p, n0_n: l.n0_n, v_col: at.v, rc: self.ref_cols(i), w: &w };
+            let dynb: DynamicBrake = self.tracking.brake(&self.scenario, braked, t, y, &mut sink);
             let pull = l.quasi_static_pull(&self.env, s, v, &w, &dynb, a, at);
             let ld = l.loads(&self.env, s, v, &w, &dynb, &pull);
             let f = l.force(&self.env, at, &w, &dynb, &pull, &ld);
@@ -357,7 +358,7 @@ impl TrainModel for RigidModel {
             let creepage = if alone { Creepage::Kalker } else { Creepage::SlidingOnly };
             let meets = Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld };
             l.observe_axles(&self.env, t, v, meets, creepage, o);
-            self.tracking.observe(&self.scenario, i, p, t, v, rc.map(|c| y[c.ym]), &w, &dynb, o);
+            self.tracking.observe(&self.scenario, braked, t, y, &dynb, o);
             if !alone && ld.slides.iter().take(l.axles).any(|&b| b) {
                 let mut slid = self.slid.borrow_mut();
                 if !slid.contains(&i) {

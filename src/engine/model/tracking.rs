@@ -30,6 +30,23 @@ pub struct RefCols {
     pub row: usize,
 }
 
+/// One vehicle as its dynamic brake reads it at one (t, y).
+#[derive(Clone, Copy)]
+pub struct Braked<'a> {
+    /// Its index in the consist.
+    pub i: usize,
+    /// Its parameters.
+    pub p: &'a VehicleParams,
+    /// Its static axle load (N).
+    pub n0_n: f64,
+    /// Column of its speed in y.
+    pub v_col: usize,
+    /// Its reference model's columns, under a closed-loop controller.
+    pub rc: Option<RefCols>,
+    /// The wheel–rail conditions and friction brakes it meets.
+    pub w: &'a Wheel,
+}
+
 /// Every locomotive's dynamic brake and reference model of one scenario.
 pub struct TrackingBrakes {
     /// Reference-model index of each vehicle, for locomotives under MRAC.
@@ -108,23 +125,11 @@ impl TrackingBrakes {
         }
     }
 
-    /// The dynamic brake per axle of vehicle i (`p`, meeting `w`) at time t and speed v (its
-    /// column `v_col` in y), zero on a wagon; under a closed-loop controller its reference
-    /// model at `rc` (y_m, ẏm read from y) gets its rates in `sink`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn brake(
-        &self,
-        s: &Scenario,
-        i: usize,
-        p: &VehicleParams,
-        t: f64,
-        y: &[f64],
-        v_col: usize,
-        rc: Option<RefCols>,
-        n0_n: f64,
-        w: &Wheel,
-        sink: &mut Sink,
-    ) -> DynamicBrake {
+    /// The dynamic brake per axle of vehicle `b` at time t, zero on a wagon; under a
+    /// closed-loop controller its reference model at `b.rc` (y_m, ẏm read from y) gets its
+    /// rates in `sink`.
+    pub fn brake(&self, s: &Scenario, b: Braked, t: f64, y: &[f64], sink: &mut Sink) -> DynamicBrake {
+        let Braked { i, p, n0_n, v_col, rc, w } = b;
         let v = y[v_col];
         let mut dynb = DynamicBrake { extra_col: rc.map(|c| c.ym), ..DynamicBrake::default() };
         if p.kind != VehicleKind::Locomotive {
@@ -178,21 +183,11 @@ impl TrackingBrakes {
         dynb
     }
 
-    /// Adds vehicle i's controller (when it has one, its y_m being `ym`) and, for the front
-    /// vehicle, the motor's current or excitation to the observation.
-    #[allow(clippy::too_many_arguments)]
-    pub fn observe(
-        &self,
-        s: &Scenario,
-        i: usize,
-        p: &VehicleParams,
-        t: f64,
-        v: f64,
-        ym: Option<f64>,
-        w: &Wheel,
-        dynb: &DynamicBrake,
-        o: &mut Observation,
-    ) {
+    /// Adds vehicle `b`'s controller (when it has one) and, for the front vehicle, the
+    /// motor's current or excitation to the observation.
+    pub fn observe(&self, s: &Scenario, b: Braked, t: f64, y: &[f64], dynb: &DynamicBrake, o: &mut Observation) {
+        let Braked { i, p, rc, w, .. } = b;
+        let (v, ym) = (y[b.v_col], rc.map(|c| y[c.ym]));
         let r0 = p.wheel_radius_m;
         let cap = w.cap_n;
         let demand = dynb.force_n + w.friction_n;
