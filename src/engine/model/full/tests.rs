@@ -140,18 +140,20 @@ fn analytic_jacobian_matches_finite_differences_under_mrac() {
         let mut y = perturbed_state(&m);
         for (i, k) in m.ctrls.iter().enumerate() {
             // Mid-adaptation controller states, command inside (0, 1).
-            y[k.p_off] = 0.4 + 0.01 * i as f64;
-            y[k.p_off + 1] = 0.02;
-            y[k.p_off + 2] = 0.015;
-            y[m.n_pos + k.u_off] = 0.1;
-            y[m.n_pos + k.u_off + 1] = -0.05;
-            y[m.n_pos + k.u_off + 2] = 0.03;
-            y[m.n_pos + k.u_off + 3] = 0.9;
-            y[m.n_pos + k.u_off + 4] = 0.1;
+            use crate::engine::control::mrac::var::{rate, PHI1, PHI2, Q1, Q1_D, Q2, Q2_D, RATES, YM, YM_D};
+            let u = m.n_pos + k.u_off;
+            y[k.p_off + YM] = 0.4 + 0.01 * i as f64;
+            y[k.p_off + Q1] = 0.02;
+            y[k.p_off + Q2] = 0.015;
+            y[u + rate(YM_D)] = 0.1;
+            y[u + rate(Q1_D)] = -0.05;
+            y[u + rate(Q2_D)] = 0.03;
+            y[u + rate(PHI1)] = 0.9;
+            y[u + rate(PHI2)] = 0.1;
             if m.estimates_slope() {
                 // An estimator while excited: filters lagging their inputs, σ mid-range.
                 use estimator::var::*;
-                let e = m.n_pos + k.u_off + 5;
+                let e = u + RATES;
                 let c = &m.cars[k.car];
                 y[e + C1] = 2.0e4;
                 y[e + C2] = 1.9e4;
@@ -246,9 +248,10 @@ fn hybrid_analytic_jacobian_matches_finite_differences() {
         let m = FullModel::new(&s);
         let mut y = perturbed_state(&m);
         for (i, k) in m.ctrls.iter().enumerate() {
-            y[k.p_off] = 0.4 + 0.01 * i as f64;
-            y[m.n_pos + k.u_off + 3] = 0.9;
-            y[m.n_pos + k.u_off + 4] = 0.1;
+            use crate::engine::control::mrac::var::{rate, PHI1, PHI2, YM};
+            y[k.p_off + YM] = 0.4 + 0.01 * i as f64;
+            y[m.n_pos + k.u_off + rate(PHI1)] = 0.9;
+            y[m.n_pos + k.u_off + rate(PHI2)] = 0.1;
         }
         assert!(m.env.shoe_normal_n(1, 10.0) > 0.0, "the wagons' shoes press at 10 s");
         check_jacobian(&m, &y, 10.0);
