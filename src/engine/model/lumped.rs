@@ -261,6 +261,11 @@ impl Lumped {
 
     /// The vehicle's forces at its static axle loads, at displacement x and speed v meeting
     /// `w` and `dynb`: what [`Lumped::loads`] takes the deceleration from.
+    // Always inlined: called once per vehicle per evaluation, and out of line its result (a
+    // dozen fields) goes through memory. LLVM stopped inlining it by itself once its callers'
+    // code moved in issue 29, and `#[inline]` did not bring it back (3 % more instructions on
+    // the rigid model's sampling of examples/requests/airbrake-50-uncertain.json).
+    #[inline(always)]
     fn estimate(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> StaticEstimate {
         let demand = dynb.force_n + w.friction_n;
         let slides0 = Self::slides(w, dynb);
@@ -277,6 +282,7 @@ impl Lumped {
     /// train's, where every vehicle moves with the others. No partials (the couplers carry no
     /// state there).
     #[allow(clippy::too_many_arguments)]
+    #[inline]
     pub fn quasi_static_pull(
         &self,
         env: &Environment,
