@@ -32,6 +32,7 @@ use super::uncertainty::{perturb, Factors, Uncertainty};
 use super::verdict::RunVerdict;
 use crate::engine::predict::{predict, Budget, EngineError};
 use crate::engine::scenario::Scenario;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -489,56 +490,53 @@ impl Surrogate {
         if m < q || y.iter().any(|v| !v.is_finite()) {
             return None;
         }
+        // [Φ P; Pᵀ 0] [w; c] = [y; 0]: Φ the cubic kernel between the draws, P = [1 x].
         let t = m + q;
-        let mut a = vec![vec![0.0; t]; t];
-        for i in 0..m {
-            for j in 0..m {
-                a[i][j] = r3(x[i], x[j]);
-            }
-            a[i][m] = 1.0;
-            a[m][i] = 1.0;
-            for k in 0..d {
-                a[i][m + 1 + k] = x[i][k];
-                a[m + 1 + k][i] = x[i][k];
-            }
-        }
-        let mut r = y.to_vec();
-        r.resize(t, 0.0);
+        let a = DMatrix::from_fn(t, t, |i, j| match (i < m, j < m) {
+            (true, true) => r3(x[i], x[j]),
+            (true, false) if j == m => 1.0,
+            (true, false) => x[i][j - m - 1],
+            (false, true) if i == m => 1.0,
+            (false, true) => x[j][i - m - 1],
+            (false, false) => 0.0,
+        });
+        let r = DVector::from_fn(t, |i, _| if i < m { y[i] } else { 0.0 });
         let c = solve(a, r)?;
         Some(Self {
             centres: x.iter().map(|v| v.to_vec()).collect(),
-            weights: c[..m].to_vec(),
-            linear: c[m..].to_vec(),
+            weights: c.rows(0, m).iter().copied().collect(),
+            linear: c.rows(m, q).iter().copied().collect(),
         })
     }
 }
 
 /// Solves A c = r by Gaussian elimination with partial pivoting; `None` if A is singular to
-/// working precision.
-fn solve(mut a: Vec<Vec<f64>>, mut r: Vec<f64>) -> Option<Vec<f64>> {
+/// working precision. Not nalgebra's `lu()`: that scales the pivot column by the pivot's
+/// reciprocal, where this divides by the pivot, and the last bits of the surrogate (so of a
+/// screened distribution's mean and sd) would move; the row operations are nalgebra's, the
+/// same arithmetic as written out (row − pivot·f).
+fn solve(mut a: DMatrix<f64>, mut r: DVector<f64>) -> Option<DVector<f64>> {
     let t = r.len();
-    let scale = a.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let scale = a.amax();
     for c in 0..t {
-        let p = (c..t).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
-        if a[p][c].abs() <= 1e-12 * scale {
+        let p = (c..t).max_by(|&i, &j| a[(i, c)].abs().total_cmp(&a[(j, c)].abs()))?;
+        if a[(p, c)].abs() <= 1e-12 * scale {
             return None;
         }
-        a.swap(c, p);
-        r.swap(c, p);
-        let (top, below) = a.split_at_mut(c + 1);
-        let pivot = &top[c];
-        for (i, row) in below.iter_mut().enumerate() {
-            let f = row[c] / pivot[c];
-            for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
-                *x -= f * p;
-            }
-            r[c + 1 + i] -= f * r[c];
+        a.swap_rows(c, p);
+        r.swap_rows(c, p);
+        let pivot = a.view((c, c), (1, t - c)).clone_owned();
+        for i in c + 1..t {
+            let f = a[(i, c)] / a[(c, c)];
+            let mut row = a.view_mut((i, c), (1, t - c));
+            row -= &pivot * f;
+            r[i] -= f * r[c];
         }
     }
-    let mut c = vec![0.0; t];
+    let mut c = DVector::zeros(t);
     for i in (0..t).rev() {
-        let s: f64 = (i + 1..t).map(|k| a[i][k] * c[k]).sum();
-        c[i] = (r[i] - s) / a[i][i];
+        let s: f64 = (i + 1..t).map(|k| a[(i, k)] * c[k]).sum();
+        c[i] = (r[i] - s) / a[(i, i)];
     }
     Some(c)
 }
