@@ -221,23 +221,20 @@ impl ServiceError {
             ServiceError::SimulationBudget(d) => tracing::warn!(detail = %d, "simulation budget exceeded"),
             // Under overload this would be one line per refused request: sampled (the
             // `ptc_brake_shed_total` counter stays exact).
-            ServiceError::Overloaded { .. } => match SHED_LOG.admit() {
-                Some(0) => tracing::warn!("shedding: simulation pool full"),
-                Some(suppressed) => {
-                    tracing::warn!(
-                        suppressed,
-                        "shedding: simulation pool full (and {suppressed} more since the last line)"
-                    )
-                }
-                None => tracing::debug!("shedding: simulation pool full"),
-            },
-            ServiceError::RequestTimeout => tracing::warn!("request timed out"),
-            ServiceError::ResponsesHeld { .. } => {
-                metrics::counter!(crate::service::telemetry::names::SHED).increment(1);
-                if SHED_LOG.admit().is_some() {
-                    tracing::warn!(error = %self, "shedding: answers held for slow readers");
+            ServiceError::Overloaded { .. } | ServiceError::ResponsesHeld { .. } => {
+                let why = match self {
+                    ServiceError::Overloaded { .. } => "simulation pool full",
+                    _ => "answers held for slow readers",
+                };
+                match SHED_LOG.admit() {
+                    Some(0) => tracing::warn!("shedding: {why}"),
+                    Some(suppressed) => {
+                        tracing::warn!(suppressed, "shedding: {why} (and {suppressed} more since the last line)")
+                    }
+                    None => tracing::debug!("shedding: {why}"),
                 }
             }
+            ServiceError::RequestTimeout => tracing::warn!("request timed out"),
             other => tracing::debug!(error = %other, "request rejected"),
         }
     }

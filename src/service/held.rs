@@ -40,10 +40,11 @@ impl HeldResponses {
         self.bytes.load(Ordering::Relaxed)
     }
 
-    /// Refuses new work while the held answers are above the bound.
+    /// Refuses new work while the held answers are above the bound (counted as shed).
     pub fn admit(&self, retry_after_s: u64) -> Result<(), ServiceError> {
         let held_bytes = self.bytes();
         if held_bytes > self.limit_bytes {
+            metrics::counter!(names::SHED).increment(1);
             return Err(ServiceError::ResponsesHeld { held_bytes, limit_bytes: self.limit_bytes, retry_after_s });
         }
         Ok(())
@@ -52,7 +53,7 @@ impl HeldResponses {
     /// `body` as a response body that is counted until each chunk is taken by the connection,
     /// or until the connection drops it.
     pub fn hold(self: &Arc<Self>, body: Bytes) -> Body {
-        let hold = Hold::new(self.clone(), body.len());
+        let mut hold = Hold::new(self.clone(), body.len());
         let chunks =
             (0..body.len()).step_by(CHUNK_BYTES).map(move |at| body.slice(at..(at + CHUNK_BYTES).min(body.len())));
         Body::from_stream(futures_util::stream::iter(chunks).map(move |chunk| {
@@ -76,24 +77,24 @@ impl HeldResponses {
 /// dropped (sent, or its connection gone).
 struct Hold {
     held: Arc<HeldResponses>,
-    remaining: AtomicUsize,
+    remaining: usize,
 }
 
 impl Hold {
     fn new(held: Arc<HeldResponses>, n: usize) -> Self {
         held.add(n);
-        Self { held, remaining: AtomicUsize::new(n) }
+        Self { held, remaining: n }
     }
 
-    fn release(&self, n: usize) {
-        self.remaining.fetch_sub(n, Ordering::Relaxed);
+    fn release(&mut self, n: usize) {
+        self.remaining -= n;
         self.held.sub(n);
     }
 }
 
 impl Drop for Hold {
     fn drop(&mut self) {
-        self.held.sub(*self.remaining.get_mut());
+        self.held.sub(self.remaining);
     }
 }
 

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use tokio::io::AsyncWriteExt;
 use tokio::net::{TcpSocket, TcpStream};
 
-/// A traced stop of 3 + 100 library vehicles every 0.05 s: an answer of about 7.8 MB, of which
+/// A traced stop of 3 + 100 library vehicles every 0.05 s: an answer of 7.7 MB (measured), of which
 /// the kernel's socket buffers and hyper's take about 3.2 MB (measured on loopback) before the
 /// service must hold the rest.
 fn traced_request(speed_kmh: f64) -> String {

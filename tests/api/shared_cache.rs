@@ -504,7 +504,7 @@ async fn a_peer_streaming_a_huge_reply_is_cut_off_at_its_header() {
         tokio::time::sleep(Duration::from_millis(150)).await;
     }
     // What the peer could push before the service hung up is what the kernel's socket buffers
-    // took, not the gigabyte it announced (measured: a few MB on loopback).
+    // took, not the gigabyte it announced (measured: 0.3 MB on loopback).
     let written = fake.written.load(std::sync::atomic::Ordering::Relaxed);
     println!("the peer wrote {written} bytes before the service hung up");
     assert!(written < 64 << 20, "the peer wrote {written} bytes before the service hung up");

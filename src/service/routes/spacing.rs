@@ -105,14 +105,14 @@ pub async fn post_spacing(
         confidence: bounds::CONFIDENCE.check("confidence", req.confidence.unwrap_or(DEFAULT_CONFIDENCE))?,
         caution_share: state.settings.spacing.caution_share,
     };
-    let pair = Pair::new(req.follower, req.leader);
-    let (mut follower, mut leader) = pair.run(&state).await?;
+    let Pair { follower, leader, keep_samples, reseeded } = Pair::new(req.follower, req.leader);
+    let (mut follower, mut leader) = run_pair(&state, follower, leader).await?;
     let a = spacing::assess(&q, &follower.prediction, leader.as_ref().map(|l| &l.prediction));
     let mut detail = a.detail;
-    if pair.reseeded {
+    if reseeded {
         detail.push_str("; the leader's seed was the follower's, so it was drawn with seed + 1 for independent draws");
     }
-    for (p, keep) in [Some(&mut follower), leader.as_mut()].into_iter().zip(pair.keep_samples) {
+    for (p, keep) in [Some(&mut follower), leader.as_mut()].into_iter().zip(keep_samples) {
         if let Some(d) = p.and_then(|p| p.prediction.distribution.as_mut()).filter(|_| !keep) {
             d.samples_m.clear();
             d.samples_lockup_vehicles.clear();
@@ -170,27 +170,29 @@ impl Pair {
         }
         Self { follower, leader, keep_samples, reseeded }
     }
+}
 
-    /// Both predictions. Sampled trains run in the pool's sampled lane, one job at a time, so
-    /// the two run one after the other (side by side, the second would only wait for the
-    /// first's turn); single runs go side by side. A follower that failed ends the question:
-    /// the leader is not run (sampled), or its run is dropped and so cancelled (side by side).
-    async fn run(&self, state: &SharedState) -> Result<(PredictionResponse, Option<PredictionResponse>), ServiceError> {
-        let sampled =
-            self.follower.uncertainty.is_some() || self.leader.as_ref().is_some_and(|l| l.uncertainty.is_some());
-        let follower =
-            async { state.predict(self.follower.clone(), Placement::Admit).await.map_err(|e| e.within("follower")) };
-        let leader = async {
-            match &self.leader {
-                Some(l) => state.predict(l.clone(), Placement::Admit).await.map(Some).map_err(|e| e.within("leader")),
-                None => Ok(None),
-            }
-        };
-        if sampled {
-            let f = follower.await?;
-            Ok((f, leader.await?))
-        } else {
-            tokio::try_join!(follower, leader)
+/// Both predictions. Sampled trains run in the pool's sampled lane, one job at a time, so the
+/// two run one after the other (side by side, the second would only wait for the first's
+/// turn); single runs go side by side. A follower that failed ends the question: the leader is
+/// not run (sampled), or its run is dropped and so cancelled (side by side).
+async fn run_pair(
+    state: &SharedState,
+    follower: PredictRequest,
+    leader: Option<PredictRequest>,
+) -> Result<(PredictionResponse, Option<PredictionResponse>), ServiceError> {
+    let sampled = follower.uncertainty.is_some() || leader.as_ref().is_some_and(|l| l.uncertainty.is_some());
+    let follower = async { state.predict(follower, Placement::Admit).await.map_err(|e| e.within("follower")) };
+    let leader = async {
+        match leader {
+            Some(l) => state.predict(l, Placement::Admit).await.map(Some).map_err(|e| e.within("leader")),
+            None => Ok(None),
         }
+    };
+    if sampled {
+        let f = follower.await?;
+        Ok((f, leader.await?))
+    } else {
+        tokio::try_join!(follower, leader)
     }
 }
