@@ -1,5 +1,6 @@
 //! Properties over random scenarios: more speed or more mass never stops shorter; more
-//! adhesion or a higher notch never stops longer. 0.01 % slack for integration noise at the
+//! adhesion never stops longer, nor a higher notch unless it locks a wheel; falling friction
+//! never stops shorter than the dissertation's saturating contact. 0.01 % slack for integration noise at the
 //! default rtol of 1e-6 (the tolerance test shows distance moves below that). The same for the
 //! default control, per-axle MRAC reading y_p through the calibration table, on DC and AC.
 
@@ -8,6 +9,7 @@ use common::*;
 use proptest::prelude::*;
 use ptc_brake::api::PredictRequest;
 use ptc_brake::engine::brakes::MotorKind;
+use ptc_brake::engine::contact::{FallingFriction, FrictionLaw};
 use ptc_brake::engine::control::MracParams;
 use ptc_brake::engine::scenario::Control;
 use ptc_brake::engine::vehicle::VehicleParams;
@@ -88,10 +90,25 @@ proptest! {
     }
 
     #[test]
-    fn higher_notch_never_stops_longer(v in 30.0f64..90.0, mu in 0.15f64..0.5, notch in 1u8..3) {
+    fn higher_notch_never_stops_longer_unless_it_slides(v in 30.0f64..90.0, mu in 0.15f64..0.5, notch in 1u8..3) {
+        // A wheel the higher notch locks brakes with a locked wheel's friction, μ(V) < μ
+        // (falling friction): that stop may be the longer one, and only that one.
         let a = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch));
-        let b = distance(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch + 1));
-        prop_assert!(b <= a * (1.0 + NOISE), "notch {notch}: {a} m, notch {}: {b} m", notch + 1);
+        let p = run(&Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch + 1));
+        let b = p.stopping_distance_m.expect("stops");
+        prop_assert!(b <= a * (1.0 + NOISE) || p.wheel_lockup, "notch {notch}: {a} m, notch {}: {b} m without a slide", notch + 1);
+    }
+
+    #[test]
+    fn falling_friction_never_stops_shorter(v in 30.0f64..90.0, mu in 0.08f64..0.4, notch in 1u8..=3, kinetic in 0.1f64..1.0) {
+        // Less friction left to a sliding wheel never shortens a stop; where no wheel slides
+        // the two laws part by what μ(w) takes at the rolling wheels' mm/s of slip.
+        let mut s = Scenario::seed_notch(train_of_mass(2, 130_000.0), v, mu, notch);
+        s.model.friction = FrictionLaw::Constant;
+        let a = distance(&s);
+        s.model.friction = FrictionLaw::Falling(FallingFriction { kinetic_ratio: kinetic, ..FallingFriction::default() });
+        let b = distance(&s);
+        prop_assert!(b >= a * (1.0 - NOISE), "μ {mu}, notch {notch}, A {kinetic}: constant {a} m, falling {b} m");
     }
 
     #[test]

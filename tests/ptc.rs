@@ -170,7 +170,9 @@ fn the_sampler_agrees_with_sorted_full_runs() {
     };
     let s = Scenario { uncertainty: Some(u.clone()), ..one_car() };
     let d = predict(&s, &Budget::unlimited()).expect("runs").distribution.expect("sampled");
-    let runs: Vec<Option<f64>> = (0..15).map(|i| Some(run_m(&perturb(&one_car(), &u.factors(i))))).collect();
+    let preds: Vec<_> =
+        (0..15).map(|i| predict(&perturb(&one_car(), &u.factors(i)), &Budget::unlimited()).expect("runs")).collect();
+    let runs: Vec<Option<f64>> = preds.iter().map(|p| p.stopping_distance_m).collect();
     assert_eq!(d.samples_m, runs);
     let sorted = sorted(&runs);
     // ⌈15·0.2⌉ = 3rd and ⌈15·0.8⌉ = 12th shortest.
@@ -179,7 +181,8 @@ fn the_sampler_agrees_with_sorted_full_runs() {
     // The same order statistic and interval; the sampler also knows the run behind it.
     let q = &d.quantiles[1];
     assert_eq!(quantile(&sorted, 0.8), ptc_brake::engine::ptc::Quantile { wheel_lockup: None, ..q.clone() });
-    assert_eq!(q.wheel_lockup, Some(false), "the draw at the quantile did not slide");
+    let behind = runs.iter().position(|r| *r == q.stopping_distance_m).expect("a draw's distance");
+    assert_eq!(q.wheel_lockup, Some(preds[behind].wheel_lockup), "the quantile reports its draw's slide");
 }
 
 #[test]
@@ -389,14 +392,22 @@ fn screening_reports_the_plain_samplers_quantiles_for_a_fraction_of_the_runs() {
         ..Default::default()
     };
     // A notch stop the brakes limit (μ 0.3), and the same on μ 0.12 where adhesion limits part
-    // of the draws: the distance has a kink where one limit hands over to the other.
-    let mut slippery = one_car();
-    slippery.adhesion = ptc_brake::engine::adhesion::Adhesion::Constant(0.12);
-    for (name, s) in [("brake-limited", one_car()), ("adhesion-limited", slippery)] {
+    // of the draws. With the dissertation's saturating contact the distance has a kink where
+    // one limit hands over to the other; with falling friction (the default) a draw that locks
+    // the wheels jumps to a longer stop, which no smooth surrogate follows: there screening
+    // must still give the plain answer, whatever it costs (measured: it simulates every draw).
+    let mut kink = one_car();
+    kink.adhesion = ptc_brake::engine::adhesion::Adhesion::Constant(0.12);
+    kink.model.friction = ptc_brake::engine::contact::FrictionLaw::Constant;
+    let mut jump = kink.clone();
+    jump.model.friction = Default::default();
+    for (name, s, saves) in
+        [("brake-limited", one_car(), true), ("adhesion-limited", kink, true), ("sliding", jump, false)]
+    {
         for seed in [21, 22] {
             let (simulated, values, equal) = screened_against_plain(&s, &Uncertainty { seed, ..u.clone() });
             eprintln!("{name}, seed {seed}: {simulated} of 400 simulated, {equal} of {values} values equal");
-            assert!(simulated < 300, "{name}: screening saved nothing ({simulated} of 400)");
+            assert!(!saves || simulated < 300, "{name}: screening saved nothing ({simulated} of 400)");
         }
     }
 }

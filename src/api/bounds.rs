@@ -132,6 +132,11 @@ pub const CYLINDER_TIME_CONSTANT_S: Bound = Bound::closed(0.0, 120.0);
 /// the speed of sound in air.
 pub const PROPAGATION_MPS: Bound = Bound::closed(10.0, 343.0);
 
+/// Falling friction's A, the kinetic share of the peak μ (-): above 0 (a locked wheel keeps some
+/// friction), at most 1 (no fall).
+pub const KINETIC_RATIO: Bound = Bound::closed(0.05, 1.0);
+/// Falling friction's B, its rate of fall with slip velocity (s/m); Polach 2005 gives 0.2–0.6.
+pub const FRICTION_DECAY_S_PER_M: Bound = Bound::closed(0.0, 10.0);
 /// Coupler slack (m).
 pub const SLACK_M: Bound = Bound::closed(0.0, 0.2);
 /// Coupler stiffness (N/m).
@@ -248,6 +253,8 @@ pub const FIELDS: &[(&str, &str, Bound)] = &[
     ("VehicleBrakeSpec", "net_braking_ratio", NET_BRAKING_RATIO),
     ("VehicleBrakeSpec", "rigging_efficiency", RIGGING_EFFICIENCY),
     ("VehicleBrakeSpec", "friction_factor", SHOE_FRICTION_FACTOR),
+    ("ContactSpec", "kinetic_ratio", KINETIC_RATIO),
+    ("ContactSpec", "decay_s_per_m", FRICTION_DECAY_S_PER_M),
     ("SlackSpec", "slack_m", SLACK_M),
     ("CouplerSpec", "stiffness_n_per_m", COUPLER_STIFFNESS),
     ("CouplerSpec", "damping_ns_per_m", COUPLER_DAMPING),

@@ -3,7 +3,7 @@
 
 use super::adhesion::Adhesion;
 use super::brakes::{AcMotor, AirBrake, Application, DcMotor, MotorKind, Pneumatic};
-use super::contact::ContactGeometry;
+use super::contact::{ContactGeometry, FrictionLaw};
 use super::control::{MracParams, PidParams};
 use super::coupler::CouplerParams;
 use super::disturbance::Disturbance;
@@ -133,6 +133,9 @@ pub struct ModelOptions {
     pub rtol: f64,
     /// Wheel–rail contact geometry and material.
     pub contact: ContactGeometry,
+    /// How the friction coefficient falls with slip velocity past the creep curve's peak
+    /// ([`FrictionLaw`]). Default Polach's falling friction, A 0.40, B 0.60 s/m.
+    pub friction: FrictionLaw,
     /// Creepage above which an axle counts as sliding (wheel lock-up) (-). Default 0.05.
     pub lockup_creepage: f64,
     /// Low-speed threshold (m/s), default 0.01. The creepage denominator is
@@ -167,6 +170,7 @@ impl Default for ModelOptions {
             solver: SolverKind::Implicit,
             rtol: 1e-6,
             contact: ContactGeometry::default(),
+            friction: FrictionLaw::default(),
             lockup_creepage: 0.05,
             low_speed_mps: 0.01,
             max_distance_m: 30_000.0,

@@ -9,6 +9,7 @@ use super::error::StudyError;
 use super::plot::{write_svg, Panel, Series};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::Application;
+use crate::engine::contact::FrictionLaw;
 use crate::engine::model::full::FullModel;
 use crate::engine::model::{Observation, TrainModel};
 use crate::engine::predict::predict_on;
@@ -57,6 +58,11 @@ pub fn ramp_test(mu: f64, carbody_mass_kg: f64) -> Result<Vec<Point>, StudyError
     s.braking.application = Application { delay_s: 0.5, ramp_s: 0.0 };
     s.braking.air_brake = None;
     s.model.max_time_s = 0.5 + 1.3 * RAMP_TO_SLIP_S;
+    // Chapter 5.3.2's procedure on the contact it was written for (eq 2.12, no fall of μ with
+    // slip): the table maps N/S_T to F_cr/(μN) in the adhesion region, where the wheel slips
+    // at mm/s and falling friction leaves μ within a few per cent; past the peak, where the
+    // two contacts part, the ramp has ended (f ≥ 0.995).
+    s.model.friction = FrictionLaw::Constant;
     s.output = OutputOptions { trace_interval_s: Some(SAMPLE_S) };
     let model = Landed::new(FullModel::new(&s), s.model.max_time_s);
     let p = predict_on(&model, &s, &Budget::unlimited())?;

@@ -1,9 +1,10 @@
-//! Model options: fidelity, couplers, resistance, the integrator and its tolerance, lock-up
+//! Model options: fidelity, couplers, the contact's friction law, resistance, the integrator and its tolerance, lock-up
 //! threshold, caps, and the chapter-6 disturbances.
 
 use super::Limits;
 use crate::api::bounds;
 use crate::api::error::{err, num, RequestError};
+use crate::engine::contact::{FallingFriction, FrictionLaw};
 use crate::engine::coupler::{CouplerLaw, CouplerParams};
 use crate::engine::disturbance::{Disturbance, Target};
 use crate::engine::resistance::ResistanceForm;
@@ -58,6 +59,53 @@ impl CouplerSpec {
                 .check("model.coupler.damping_ns_per_m", self.damping_ns_per_m.unwrap_or(d.damping_ns_per_m))?,
             law,
         })
+    }
+}
+
+/// How the friction coefficient falls with slip velocity once a wheel saturates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionSpec {
+    /// Polach's `μ(w) = μ₀((1 − A)e^(−Bw) + A)` at slip velocity w (default).
+    Falling,
+    /// μ stays the peak however fast the wheel slips (the dissertation's eq 2.12).
+    Constant,
+}
+
+/// The wheel–rail contact's friction law.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// `falling` (default) or `constant`. `adhesion` is the peak μ either way.
+    pub friction: Option<FrictionSpec>,
+    /// A of the falling law: a locked wheel's friction at high slip velocity as a share of the
+    /// peak μ (-). Default 0.40 (Polach 2005, dry and wet rail).
+    pub kinetic_ratio: Option<f64>,
+    /// B of the falling law: its rate of fall with slip velocity (s/m). Default 0.60 (Polach
+    /// 2005, dry rail; 0.20 wet, which falls slower: the dry rate is the conservative one).
+    pub decay_s_per_m: Option<f64>,
+}
+
+impl ContactSpec {
+    fn into_law(self) -> Result<FrictionLaw, RequestError> {
+        let d = FallingFriction::default();
+        match self.friction.unwrap_or(FrictionSpec::Falling) {
+            FrictionSpec::Constant => {
+                if self.kinetic_ratio.is_some() || self.decay_s_per_m.is_some() {
+                    return Err(err(
+                        "model.contact",
+                        "kinetic_ratio and decay_s_per_m belong to the falling friction law, not constant",
+                    ));
+                }
+                Ok(FrictionLaw::Constant)
+            }
+            FrictionSpec::Falling => Ok(FrictionLaw::Falling(FallingFriction {
+                kinetic_ratio: bounds::KINETIC_RATIO
+                    .check("model.contact.kinetic_ratio", self.kinetic_ratio.unwrap_or(d.kinetic_ratio))?,
+                decay_s_per_m: bounds::FRICTION_DECAY_S_PER_M
+                    .check("model.contact.decay_s_per_m", self.decay_s_per_m.unwrap_or(d.decay_s_per_m))?,
+            })),
+        }
     }
 }
 
@@ -172,6 +220,8 @@ pub struct ModelSpec {
     pub distance_fidelity: Option<FidelitySpec>,
     /// Coupler law.
     pub coupler: Option<CouplerSpec>,
+    /// Wheel–rail friction law (default: Polach's falling friction).
+    pub contact: Option<ContactSpec>,
     /// `arema` (default) or `seed`.
     pub resistance: Option<ResistanceSpec>,
     /// Aerodynamic drag on (default true).
@@ -207,6 +257,7 @@ impl ModelSpec {
             solver: self.solver.map_or(d.solver, SolverKind::from),
             rtol: bounds::RTOL.check("model.rtol", self.rtol.unwrap_or(d.rtol))?,
             contact: d.contact,
+            friction: self.contact.unwrap_or_default().into_law()?,
             lockup_creepage: bounds::LOCKUP_CREEPAGE
                 .check("model.lockup_creepage", self.lockup_creepage.unwrap_or(d.lockup_creepage))?,
             low_speed_mps: bounds::LOW_SPEED_MPS

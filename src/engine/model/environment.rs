@@ -3,7 +3,7 @@
 
 use crate::engine::adhesion::IndexedAdhesion;
 use crate::engine::brakes::pneumatic::{Pneumatic, VehicleAir};
-use crate::engine::contact::Ellipse;
+use crate::engine::contact::{Ellipse, FrictionLaw};
 use crate::engine::coupler::CouplerParams;
 use crate::engine::resistance::RollingResistance;
 use crate::engine::scenario::Scenario;
@@ -29,6 +29,8 @@ pub struct Environment {
     pub rolling: RollingResistance,
     /// Hertz ellipse and Kalker coefficient of the contact.
     pub ellipse: Ellipse,
+    /// The friction coefficient's fall with slip velocity.
+    pub friction: FrictionLaw,
     /// Speed over which Coulomb-like forces (rolling resistance, friction brakes) change sign
     /// smoothly (m/s): a tenth of `model.low_speed_mps`.
     pub eps_coulomb_mps: f64,
@@ -65,6 +67,7 @@ impl Environment {
             coupler: s.model.coupler,
             rolling: s.model.resistance.rolling(),
             ellipse: s.model.contact.ellipse(),
+            friction: s.model.friction,
             eps_coulomb_mps: s.model.low_speed_mps / 10.0,
             breakpoints,
             pneumatic: s.braking.pneumatic,

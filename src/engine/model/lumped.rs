@@ -3,7 +3,8 @@
 //! hybrid fidelity of the full model ([`super::full`]) lumps every vehicle but the locomotives.
 //!
 //! Quasi-static spin: the creep force on an axle balances its brake torque, `2|F_cr|·r0 = τ`,
-//! up to the adhesion limit μN where the wheel slides at the sliding creep force μN.
+//! up to the adhesion limit μN where the wheel locks and slides at the creep force μ(V)·N of a
+//! locked wheel, the friction left at slip velocity V ([`crate::engine::contact::friction`]).
 //!
 //! Quasi-static pitch: each axle's N is its dynamic load, the static share plus the weight
 //! transfer that the multibody vehicle's carbody and bogie pitch equations (eq 3.5, 3.9, 3.11)
@@ -21,6 +22,7 @@ use crate::engine::coupler::CouplerForce;
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
 use crate::engine::vehicle::VehicleParams;
+use std::cell::Cell;
 
 /// One lumped vehicle's constants.
 #[derive(Clone, Debug)]
@@ -49,6 +51,14 @@ pub struct Lumped {
     /// acceleration with grade a_g (kg), the carbody's drag (-), the couplers' net pull (-), and
     /// one axle's rail force (-), front axle first.
     transfer: [[f64; 4]; MAX_AXLES],
+    /// Which axles were locked at the last accepted step ([`Lumped::accept`]). A locked wheel
+    /// stays locked until the rail's friction at its slip velocity, μ(V)·N, can spin it up
+    /// against its brakes; a rolling one locks when its brakes ask more than the peak μN. The
+    /// band between the two is what falling friction means for a wheel without spin state, and
+    /// holding it fixed through a step keeps the rates smooth there (switching at one
+    /// threshold, the quasi-static wheel chattered between the two forces: 1,574 steps for a
+    /// 20-wagon stop at μ 0.08 that takes 150 without the fall).
+    locked: Cell<[bool; MAX_AXLES]>,
 }
 
 /// Most axles a vehicle may have (`api::bounds`: 2, 4, 6 or 8).
@@ -153,8 +163,13 @@ pub struct Wheel {
     pub load_factor: f64,
     /// Chapter-6 factor on braking torques (-).
     pub torque_factor: f64,
-    /// Adhesion limit μN of one axle (N).
+    /// Adhesion limit μN of one axle (N), the peak μ's: what its brakes must exceed to lock it.
     pub cap_n: f64,
+    /// μ of a locked wheel, the peak μ at the slip velocity V (falling friction), with its
+    /// partials: what a sliding axle brakes with.
+    pub kinetic: AdhesionAt,
+    /// A locked axle's rail force at its static load, μ_kinetic·N (N).
+    pub kinetic_cap_n: f64,
     /// The seed's air-brake torque on one axle (N·m).
     pub air_nm: f64,
     /// The shoes' retarding force on one axle at the rail (N).
@@ -213,6 +228,7 @@ impl Lumped {
         Self {
             spin_mass_kg: v.wheelset_inertia_kgm2 / (v.wheel_radius_m * v.wheel_radius_m),
             transfer: Self::transfer(v),
+            locked: Cell::new([false; MAX_AXLES]),
             index: i,
             x0_m,
             m_eff_kg: v.effective_mass_kg(),
@@ -268,11 +284,11 @@ impl Lumped {
     #[inline(always)]
     fn estimate(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> StaticEstimate {
         let demand = dynb.force_n + w.friction_n;
-        let slides0 = Self::slides(w, dynb);
+        let slides0 = self.slides(w, dynb);
         let frr = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
         let drag = (self.drag * v * v.abs(), 2.0 * self.drag * v.abs());
         let grade = if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) };
-        let f0 = if slides0 { w.cap_n * demand.signum() } else { demand } + frr.0;
+        let f0 = if slides0 { self.static_cap_n(w) * demand.signum() } else { demand } + frr.0;
         let (m0, spin0) = if slides0 { (self.mass_kg, 0.0) } else { (self.m_eff_kg, self.spin_mass_kg) };
         StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 }
     }
@@ -319,11 +335,12 @@ impl Lumped {
         let drivers = [a0 + grade.0 / self.mass_kg, drag.0, pull.force_n, -f0 - spin0 * a0];
         let (mut axle_n, mut slides, mut rolling) = ([0.0; MAX_AXLES], [false; MAX_AXLES], 0);
         let n = self.axles.min(MAX_AXLES);
-        for ((c, load), slide) in self.transfer[..n].iter().zip(&mut axle_n).zip(&mut slides) {
+        let locked = self.locked.get();
+        for (((c, load), slide), was) in self.transfer[..n].iter().zip(&mut axle_n).zip(&mut slides).zip(&locked) {
             let dn = c[0] * drivers[0] + c[1] * drivers[1] + c[2] * drivers[2] + c[3] * drivers[3];
             // No lift-off in the model (physics.md §1): a load cannot turn negative.
             *load = (w.load_factor * (self.n0_n + dn)).max(0.0);
-            *slide = demand.abs() >= w.mu.mu * *load;
+            *slide = demand.abs() >= if *was { w.kinetic.mu } else { w.mu.mu } * *load;
             rolling += usize::from(!*slide);
         }
         Loads {
@@ -374,8 +391,16 @@ impl Lumped {
         let th = (v / env.eps_coulomb_mps).tanh();
         let (air_nm, dair) = Self::air(s, env, v, th);
         let (shoe_n, dshoe) = self.shoe(env, t, v, th);
+        let (ratio, d_ratio) = env.friction.ratio(v);
+        let kinetic = AdhesionAt {
+            mu: mu.mu * ratio,
+            d_position: mu.d_position * ratio,
+            d_speed: mu.d_speed * ratio + mu.mu * d_ratio,
+        };
         Wheel {
             mu,
+            kinetic,
+            kinetic_cap_n: kinetic.mu * self.n0_n * load_factor,
             load_factor,
             torque_factor,
             cap_n: mu.mu * self.n0_n * load_factor,
@@ -387,9 +412,48 @@ impl Lumped {
         }
     }
 
-    /// Whether the axles slide: the brakes ask more than adhesion gives.
-    pub fn slides(w: &Wheel, dynb: &DynamicBrake) -> bool {
-        (dynb.force_n + w.friction_n).abs() >= w.cap_n
+    /// Whether the axles slide at their static loads: the brakes ask more than adhesion gives,
+    /// the peak μN where the front axle rolled at the last accepted step, μ(V)·N where it was
+    /// locked.
+    pub fn slides(&self, w: &Wheel, dynb: &DynamicBrake) -> bool {
+        (dynb.force_n + w.friction_n).abs() >= self.static_cap_n(w)
+    }
+
+    /// The μ of the axles at their static loads: a locked wheel's where the front axle was
+    /// locked at the last accepted step, the peak's where it rolled.
+    fn static_mu<'w>(&self, w: &'w Wheel) -> &'w AdhesionAt {
+        if self.locked.get()[0] {
+            &w.kinetic
+        } else {
+            &w.mu
+        }
+    }
+
+    /// μN at one axle's static load under [`Lumped::static_mu`] (N).
+    fn static_cap_n(&self, w: &Wheel) -> f64 {
+        if self.locked.get()[0] {
+            w.kinetic_cap_n
+        } else {
+            w.cap_n
+        }
+    }
+
+    /// Takes the accepted step's observation `o` as the axles' lock state for the next step:
+    /// an axle reported at its adhesion limit (normalized creep 1) is locked.
+    /// Whether any axle changed.
+    pub fn accept(&self, o: &Observation) -> bool {
+        let mut locked = [false; MAX_AXLES];
+        if let Some(nc) = o.normalized_creep.get(self.index) {
+            for (l, &f) in locked.iter_mut().zip(nc) {
+                *l = f >= 1.0;
+            }
+        }
+        locked != self.locked.replace(locked)
+    }
+
+    /// Every axle rolling, as at the brake request.
+    pub fn reset(&self) {
+        self.locked.set([false; MAX_AXLES]);
     }
 
     /// Kinetic energy (J) at speed v with `rolling` of its axles spinning.
@@ -419,20 +483,29 @@ impl Lumped {
         let sg = demand.signum();
         let k = self.axles as f64;
         let n_ax = self.axles.min(MAX_AXLES);
-        // Sums over the sliding axles: their loads and their transfer coefficients.
-        let (mut n_slide, mut coef) = (0.0, [0.0; 4]);
+        // Sums over the sliding axles of their μ·N, its partials, and their transfer
+        // coefficients weighted by μ. An axle locked at the last accepted step slides at a
+        // locked wheel's μ(V); one that reached its limit since brakes at the peak μ until the
+        // step is accepted and it locks (the force stays continuous inside a step).
+        let locked = self.locked.get();
+        let (mut n_slide, mut mu_n, mut dmu_n, mut coef) = (0.0, 0.0, [0.0; 2], [0.0; 4]);
         for q in (0..n_ax).filter(|&q| ld.slides[q]) {
-            n_slide += ld.axle_n[q];
-            if ld.axle_n[q] <= 0.0 {
+            let mu = if locked[q] { &w.kinetic } else { &w.mu };
+            let n = ld.axle_n[q];
+            n_slide += n;
+            mu_n += mu.mu * n;
+            dmu_n[0] += mu.d_speed * n;
+            dmu_n[1] += mu.d_position * n;
+            if n <= 0.0 {
                 // Unloaded (the no-lift-off floor): its load does not follow the transfer.
                 continue;
             }
             for (c, t) in coef.iter_mut().zip(&self.transfer[q]) {
-                *c += t;
+                *c += mu.mu * t;
             }
         }
         let rolling = ld.rolling as f64;
-        let f_slide = sg * w.mu.mu * n_slide;
+        let f_slide = sg * mu_n;
         let (frr, dfrr) = ld.frr;
         let (fd, dfd) = ld.drag;
         let f_total = rolling * demand + f_slide + k * frr + fd;
@@ -441,13 +514,14 @@ impl Lumped {
         let d_demand = [dynb.d_v + w.d_friction, dynb.d_x, dynb.d_extra];
         let n_scaled = w.load_factor * self.n0_n;
         let d_f0 = if ld.slides0 {
-            [n_scaled * w.mu.d_speed * sg + dfrr, n_scaled * w.mu.d_position * sg, 0.0]
+            let mu0 = self.static_mu(w);
+            [n_scaled * mu0.d_speed * sg + dfrr, n_scaled * mu0.d_position * sg, 0.0]
         } else {
             [d_demand[0] + dfrr, d_demand[1], d_demand[2]]
         };
         let mut d = [0.0; 9];
-        d[0] = rolling * d_demand[0] + sg * n_slide * w.mu.d_speed + k * dfrr + dfd;
-        d[1] = rolling * d_demand[1] + sg * n_slide * w.mu.d_position;
+        d[0] = rolling * d_demand[0] + sg * dmu_n[0] + k * dfrr + dfd;
+        d[1] = rolling * d_demand[1] + sg * dmu_n[1];
         d[2] = rolling * d_demand[2];
         if n_slide > 0.0 {
             let dgrade = ld.grade.1;
@@ -459,7 +533,7 @@ impl Lumped {
             for (a, p) in da0[3..].iter_mut().zip(&pull.partials) {
                 *a = p.1 / ld.m0_kg;
             }
-            let scale = sg * w.mu.mu * w.load_factor;
+            let scale = sg * w.load_factor;
             for (c, (dc, &da)) in d.iter_mut().zip(&da0).enumerate() {
                 let d_ag = da + if c == 1 { dgrade / self.mass_kg } else { 0.0 };
                 let d_drag = if c == 0 { dfd } else { 0.0 };

@@ -131,6 +131,12 @@ pub trait TrainModel: System {
     /// call.
     fn observe_into(&self, t: f64, y: &[f64], dydt: &[f64], o: &mut Observation);
 
+    /// Takes an accepted step's observation `o` (made at its end) as the state of what the
+    /// model holds between steps: the lock of a lumped vehicle's axles. Whether that changed
+    /// (the rates at the step's end with it). Nothing by default.
+    fn accept_step(&self, _o: &Observation) -> bool {
+        false
+    }
     /// Reads the observables of a state at time t.
     fn observe(&self, t: f64, y: &[f64], dydt: &[f64]) -> Observation {
         let mut o = Observation::default();

@@ -208,7 +208,11 @@ impl System for ReducedModel {
 }
 
 impl TrainModel for ReducedModel {
+    fn accept_step(&self, o: &Observation) -> bool {
+        self.lumped.iter().fold(false, |changed, l| l.accept(o) | changed)
+    }
     fn initial_state(&self) -> Vec<f64> {
+        self.lumped.iter().for_each(Lumped::reset);
         let n = self.cars.len();
         let np = n + self.n_ctrl;
         let mut y = vec![0.0; 2 * np];

@@ -328,7 +328,13 @@ impl System for RigidModel {
 }
 
 impl TrainModel for RigidModel {
+    fn accept_step(&self, o: &Observation) -> bool {
+        // Only the vehicles evaluated on their own brake at their axles' loads; a wagon of the
+        // group that reaches its limit makes the run start again with it on its own.
+        self.single.iter().fold(false, |changed, &i| self.lumped[i].accept(o) | changed)
+    }
     fn initial_state(&self) -> Vec<f64> {
+        self.lumped.iter().for_each(Lumped::reset);
         let mut y = vec![0.0; 2 * self.np()];
         y[self.np()] = self.scenario.initial_speed_mps;
         y

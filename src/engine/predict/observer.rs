@@ -69,11 +69,14 @@ impl Observer<'_> {
         self.rec.last.t = v.t1;
         self.rec.last.position_m = self.obs.front_position_m;
         self.rec.last.speed_mps = self.obs.mean_speed_mps;
+        // What the model holds between steps changes between them, never inside one.
+        let changed = self.model.accept_step(&self.obs);
         match self.cap_reached(v.t1) {
             Some(reason) => {
                 self.rec.not_stopped = Some(reason);
                 Flow::Stop
             }
+            None if changed => Flow::Changed,
             None => Flow::Continue,
         }
     }

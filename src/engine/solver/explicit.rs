@@ -168,7 +168,7 @@ pub fn integrate(
             };
             std::mem::swap(&mut y, &mut ynew);
             t = t_new;
-            if landing {
+            if landing || flow == Flow::Changed {
                 sys.rhs(t, &y, &mut k[0]);
                 stats.rhs_evals += 1;
             } else {

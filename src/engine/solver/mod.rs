@@ -195,6 +195,11 @@ pub fn hermite(t0: f64, t1: f64, y0: f64, f0: f64, y1: f64, f1: f64, t: f64) -> 
 pub enum Flow {
     /// Keep integrating.
     Continue,
+    /// Keep integrating, but the system's rates at the step's end are no longer the ones the
+    /// step ended with: a discrete state of the model switched there (a lumped axle locked or
+    /// spun up). The next step starts from rates (and a Jacobian) formed again, as after a
+    /// breakpoint.
+    Changed,
     /// The observer has what it needs.
     Stop,
 }

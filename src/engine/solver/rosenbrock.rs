@@ -499,16 +499,19 @@ impl<'a> Run<'a> {
         if on_event {
             self.method.sys.snap_to_event(&mut self.y);
         }
-        if landing {
+        // After a breakpoint, or where the model switched a discrete state, the rates (and
+        // Jacobian) of the step's end are not the next step's.
+        let fresh = landing || flow == Flow::Changed;
+        if fresh {
             // A fresh derivative on the right side of the breakpoint.
             self.method.eval_full(self.t, &self.y, &mut self.f0, None);
             self.stats.rhs_evals += 1;
         } else {
             std::mem::swap(&mut self.f0, &mut self.f2);
         }
-        // Off a landing the last stage was the Jacobian pass at the new (t, y).
-        self.have_jac = !landing;
-        if !landing {
+        // Otherwise the last stage was the Jacobian pass at the new (t, y).
+        self.have_jac = !fresh;
+        if !fresh {
             std::mem::swap(&mut self.method.work.jac, &mut self.jac_next);
         }
         flow

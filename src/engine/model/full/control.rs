@@ -219,7 +219,7 @@ impl FullModel {
         let a = 2.0 * fx / n;
         let mut ds = [0.0; 7];
         ds[0] = a * (g.d_creepage * fx * dxi_v + g.d_mu * ac.mu.d_speed);
-        ds[1] = a * g.d_creepage * fx * dxi_w;
+        ds[1] = a * (g.d_creepage * fx * dxi_w + g.d_mu * ac.d_mu_d_omega);
         ds[2] = a * g.d_mu * ac.mu.d_position;
         for j in 0..4 {
             ds[3 + j] = a * g.d_load * 0.5 * fn_ * ac.d_load[j] - sigma / n * ac.d_load[j];

@@ -269,7 +269,7 @@ impl FullModel {
             o.creepage[i][q] = (v - r0 * om) / v.abs().max(self.v_low());
             o.axle_load_n[i][q] = ac.n_axle;
             o.axle_speed_mps[i][q] = v;
-            o.mu[i][q] = ac.mu.mu;
+            o.mu[i][q] = ac.peak_mu;
             o.dynamic_torque_nm[i][q] = tdb;
             o.air_torque_nm[i][q] = tab;
             o.shoe_force_n += shoe_n;

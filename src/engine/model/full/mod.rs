@@ -136,7 +136,13 @@ struct AxleContact {
     n_axle: f64,
     v: f64,
     om: f64,
+    /// μ the contact works with: the peak μ under the axle at its slip velocity, with its
+    /// partials in V (through the adhesion and the slip) and the position.
     mu: AdhesionAt,
+    /// The peak μ under the axle (what `adhesion` gives there).
+    peak_mu: f64,
+    /// ∂μ/∂ω through the slip velocity.
+    d_mu_d_omega: f64,
     cf: CreepForce,
     /// Columns of y: ẋ_q, ω_q, x_q, z_b, θ_b, ż_b, θ̇_b.
     cols: [usize; 7],

@@ -173,7 +173,11 @@ impl FullModel {
 }
 
 impl TrainModel for FullModel {
+    fn accept_step(&self, o: &Observation) -> bool {
+        self.cars.iter().filter_map(|c| c.lumped.as_ref()).fold(false, |changed, l| l.accept(o) | changed)
+    }
     fn initial_state(&self) -> Vec<f64> {
+        self.cars.iter().filter_map(|c| c.lumped.as_ref()).for_each(|l| l.reset());
         let v0 = self.scenario.initial_speed_mps;
         let mut y = vec![0.0; self.n];
         let np = self.n_pos;

@@ -292,3 +292,44 @@ fn hybrid_analytic_jacobian_matches_finite_differences_with_some_axles_sliding()
     }
     assert!(found, "no μ found with a wagon partly sliding");
 }
+
+#[test]
+fn analytic_jacobian_matches_finite_differences_on_falling_friction() {
+    // Wheels slipping at a tenth and at nine tenths of their axle's speed: saturated, on the
+    // falling branch of μ(w), where μ depends on V and ω through the slip velocity.
+    let s = busy_scenario();
+    assert!(!s.model.friction.is_constant(), "falling friction is the default");
+    let m = FullModel::new(&s);
+    let mut y = perturbed_state(&m);
+    let np = m.n_pos;
+    for c in m.cars.iter().filter(|c| c.lumped.is_none()) {
+        for q in 0..c.nws {
+            let v = y[np + c.u_off + xw(q)];
+            let share = if q % 2 == 0 { 0.9 } else { 0.1 };
+            y[np + c.u_off + c.om(q)] = v * share / c.p.wheel_radius_m;
+        }
+    }
+    check_jacobian(&m, &y, 3.0);
+}
+
+#[test]
+fn hybrid_analytic_jacobian_matches_finite_differences_with_axles_locked() {
+    // A wagon's axles latched locked by an accepted step: they brake at a locked wheel's μ(V),
+    // which falls with V.
+    use super::super::Observation;
+    let all_slide = |mu: f64| {
+        let mut s = busy_hybrid();
+        s.adhesion = Adhesion::Constant(mu);
+        let m = FullModel::new(&s);
+        let y = perturbed_state(&m);
+        let mut o = Observation::for_consist(&m.axle_counts());
+        m.observe_into(10.0, &y, &vec![0.0; m.n], &mut o);
+        let slides = (0..m.cars.len())
+            .filter(|&i| m.cars[i].lumped.is_some())
+            .any(|i| o.normalized_creep[i].iter().all(|&f| f >= 1.0));
+        slides.then_some((m, y, o))
+    };
+    let (m, y, o) = (1..60).find_map(|k| all_slide(0.06 - 0.001 * k as f64)).expect("a μ where a wagon slides");
+    assert!(m.accept_step(&o), "the sliding axles lock");
+    check_jacobian(&m, &y, 10.0);
+}
