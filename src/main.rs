@@ -68,6 +68,13 @@ enum Study {
         #[arg(long, default_value = "study-out")]
         out: PathBuf,
     },
+    /// What a sliding wheel costs: two 100-car air-braked trains over a sweep of μ with the
+    /// saturating and the falling contact laws, and which cars slide (summary and figures).
+    Slide {
+        /// Output directory for CSV, Markdown and SVG files.
+        #[arg(long, default_value = "study-out")]
+        out: PathBuf,
+    },
     /// The N/S_T calibration of chapter 5.3.2 by ramping torque to slip: table and Figures 5.5–5.9.
     Calibrate {
         /// Output directory for CSV and SVG files.
@@ -192,6 +199,7 @@ fn main() -> ExitCode {
         Command::Openapi => Ok(write_stdout(&openapi_pretty_json())),
         Command::Study { which: Study::Airbrake { out } } => study(ptc_brake::study::airbrake::run(&out)),
         Command::Study { which: Study::Ptc { out } } => study(ptc_brake::study::ptc::run(&out)),
+        Command::Study { which: Study::Slide { out } } => study(ptc_brake::study::slide::run(&out)),
         Command::Study { which: Study::Calibrate { out } } => study(ptc_brake::study::calibrate::run(&out)),
         Command::Study { which: Study::Seed { out, cases } } => {
             study(ptc_brake::study::seed::run(cases.as_deref(), &out))

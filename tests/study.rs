@@ -177,3 +177,65 @@ fn study_ptc_orders_its_answers_and_keeps_the_docs_table() {
 
     assert_docs_quote(&out.join("ptc_summary.md"), "ptc-summary");
 }
+
+/// `study slide`: a sliding wheel never shortens the stop, more adhesion never lengthens it,
+/// the 100 empties slide where issue 24 found them sliding and the falling law costs them
+/// distance there, the mixed train's empties slide before its loaded cars, and docs/study.md
+/// quotes the summary as the study writes it today.
+#[test]
+fn study_slide_costs_distance_where_wheels_slide_and_keeps_the_docs_table() {
+    use ptc_brake::study::slide;
+    let out = unique_dir("study-slide").join("out");
+    let points = slide::run_all().unwrap();
+    slide::write(&out, &points).unwrap();
+    for f in ["fig_slide_distance.svg", "fig_slide_vehicles.svg"] {
+        let svg = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("<text"), "{f}");
+    }
+    let at = |train: &str, law: &str, mu: f64| -> &slide::Point {
+        points.iter().find(|p| p.train == train && p.law == law && p.mu == mu).unwrap()
+    };
+    // Equal physics must not be ordered by solver noise: runs whose slides begin at other moments
+    // take other step sequences (each lock restarts the step), and where a late slide costs
+    // nothing their distances still differ by up to 2e-5 (measured: 1 cm on the empties' 524 m
+    // at μ 0.18 against 0.20, saturating law). 1e-4 is five times that and below what a
+    // slide costs wherever it costs anything (0.4 % for the empties at μ 0.16, 1.3 % at 0.14).
+    const NOISE: f64 = 1e-4;
+    let laws = slide::laws();
+    let saturating = laws[0].0;
+    for train in slide::trains() {
+        for (law, _) in &laws {
+            let d: Vec<f64> = train.mus.iter().map(|&mu| at(train.name, law, mu).distance_m.unwrap()).collect();
+            assert!(
+                d.windows(2).all(|w| w[1] <= w[0] * (1.0 + NOISE)),
+                "{} {law}: more μ stopped longer {d:?}",
+                train.name
+            );
+        }
+        for &mu in &train.mus {
+            let base = at(train.name, saturating, mu).distance_m.unwrap();
+            for (law, _) in &laws[1..] {
+                let p = at(train.name, law, mu);
+                let d = p.distance_m.unwrap();
+                assert!(
+                    d >= base * (1.0 - NOISE),
+                    "{} μ {mu}: {law} stopped shorter, {d} m against {base} m",
+                    train.name
+                );
+                if p.lockup_vehicles.is_empty() {
+                    assert!((d / base - 1.0).abs() < NOISE, "{} μ {mu}: no slide, {d} m against {base} m", train.name);
+                }
+            }
+        }
+    }
+    let default_law = laws[1].0;
+    let empties = at("empties", default_law, 0.08);
+    assert_eq!(empties.lockup_vehicles.len(), 100, "all 100 empties slide at μ 0.08");
+    assert!(empties.distance_m.unwrap() > 1.3 * at("empties", saturating, 0.08).distance_m.unwrap());
+    // In the mixed train (blocks of ten, loaded first) the first cars to slide are the empties.
+    let first =
+        slide::MUS_MIXED.iter().rev().map(|&mu| at("mixed", default_law, mu)).find(|p| !p.lockup_vehicles.is_empty());
+    let first = first.expect("the mixed train slides somewhere in the sweep");
+    assert!(first.lockup_vehicles.iter().all(|&v| ((v - 3) / 10) % 2 == 1), "{:?}", first.lockup_vehicles);
+    assert_docs_quote(&out.join("slide_summary.md"), "slide-summary");
+}

@@ -11,6 +11,7 @@ pub mod plot;
 pub mod ptc;
 pub mod report;
 pub mod runner;
+pub mod slide;
 
 pub use error::StudyError;
 pub mod seed;
