@@ -13,6 +13,9 @@
 //!   distance profile (case `ch5.4.2-ac`); `mrac_four_car_ac_ideal` the same with the ideal
 //!   measurement as the baseline; the estimated measurement in the statistics only.
 //!
+//! * `contact_law`: three of those stops under the saturating contact (eq 2.12, the before)
+//!   and falling friction (the default, `FALLING = 1`), in the same run.
+//!
 //! Only what the product runs is benchmarked: the befores of earlier versions (RODAS4, the
 //! implicit method's 2 s steps) are in BENCHMARKS.md with the commits they ran on.
 //!
@@ -148,6 +151,35 @@ fn airbrake_dp_150(b: Bencher, fidelity: &str) {
     b.bench(|| run(&s));
 }
 
+/// The default stops under both contact laws in one run (issue 24's speed bound): the
+/// saturating curve of eq 2.12 as the before, falling friction (the default) as the after.
+/// `three_car`: ch4.5.1-loaded; `mrac_four_car`: ch5.4.2-ac at μ 0.2; `airbrake_dp_150`: the
+/// DP example at its default fidelity (hybrid). None of them slides. `empties_100` does: the
+/// 3 ES44AC + 100 empties of issue 24 at μ 0.08 in full service (`study slide`'s `empties`),
+/// every car locked for most of the stop, the cost of a slide, not of the law.
+fn by_law(name: &str, law: &str) -> Scenario {
+    use ptc_brake::engine::contact::FrictionLaw;
+    let mut s = match name {
+        "three_car" => three_car(SolverKind::Implicit),
+        "mrac_four_car" => mrac_four_car("constant_mu_0.2"),
+        "empties_100" => {
+            let train = ptc_brake::study::slide::trains().into_iter().find(|t| t.name == "empties").expect("empties");
+            let body = ptc_brake::study::slide::request(&train, 0.08, &serde_json::json!({}));
+            let req: PredictRequest = serde_json::from_value(body).expect("request");
+            req.into_scenario().expect("valid request")
+        }
+        _ => airbrake_dp(Fidelity::Auto),
+    };
+    s.model.friction = if law == "saturating" { FrictionLaw::Constant } else { FrictionLaw::default() };
+    s
+}
+
+#[divan::bench(args = ["three_car", "mrac_four_car", "airbrake_dp_150", "empties_100"], consts = [0, 1], sample_count = 10, sample_size = 1)]
+fn contact_law<const FALLING: usize>(b: Bencher, name: &str) {
+    let s = by_law(name, if FALLING == 1 { "falling" } else { "saturating" });
+    b.bench(|| run(&s));
+}
+
 /// One run of each scenario, its solver statistics printed as a Markdown table: all of them
 /// for `PTC_BENCH_STATS=1`, else those whose name contains one of the comma-separated words
 /// (`PTC_BENCH_STATS=full,mrac_four_car_ac` leaves out the explicit reference and the
@@ -172,6 +204,14 @@ fn print_solver_statistics(select: &str) {
             "mrac_four_car_ac_ideal ch5.4.2_distance_profile".into(),
             mrac_four_car_measured("ch5.4.2_distance_profile", ptc_brake::engine::control::Measurement::Ideal),
         ),
+        ("contact_law three_car saturating".into(), by_law("three_car", "saturating")),
+        ("contact_law three_car falling".into(), by_law("three_car", "falling")),
+        ("contact_law mrac_four_car saturating".into(), by_law("mrac_four_car", "saturating")),
+        ("contact_law mrac_four_car falling".into(), by_law("mrac_four_car", "falling")),
+        ("contact_law airbrake_dp_150 saturating".into(), by_law("airbrake_dp_150", "saturating")),
+        ("contact_law airbrake_dp_150 falling".into(), by_law("airbrake_dp_150", "falling")),
+        ("contact_law empties_100 saturating".into(), by_law("empties_100", "saturating")),
+        ("contact_law empties_100 falling".into(), by_law("empties_100", "falling")),
         ("mrac_four_car_ac estimated constant_mu_0.2".into(), mrac_four_car_estimated("constant_mu_0.2")),
         (
             "mrac_four_car_ac estimated ch5.4.2_distance_profile".into(),
