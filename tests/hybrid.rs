@@ -155,3 +155,25 @@ fn hybrid_agrees_with_full_on_the_dp_150_trains() {
     s.track.gradient_permille = vec![(-10_000.0, -10.0), (100_000.0, -10.0)];
     agrees("2+100 full service on 10 ‰ down", &s);
 }
+
+/// The hybrid audit closes while its lumped cars slide on falling friction: locked axles brake
+/// at μ(V)·N and that work must be counted wherever the audit puts it.
+#[test]
+fn hybrid_energy_audit_balances_while_cars_slide() {
+    let empties = serde_json::json!({
+        "consist": [
+            {"preset": "locomotive_es44ac", "count": 1},
+            {"preset": "covered_hopper_empty", "count": 7, "brake": {"net_braking_ratio": 0.25, "rigging_efficiency": 1.0}}
+        ],
+        "initial_speed_kmh": 80, "adhesion": {"constant": 0.08},
+        "braking": {"dynamic_brake": false, "pneumatic": {"application": "full_service"}},
+        "model": {"fidelity": "hybrid", "energy_audit": true}
+    });
+    let p = run(&scenario(&empties));
+    let e = p.energy_audit.expect("audit");
+    println!("{:.2} m, lock-up {:?}, {e:?}", p.stopping_distance_m.unwrap(), p.lockup_vehicles);
+    assert_eq!(p.lockup_vehicles, (1..8).collect::<Vec<_>>(), "every empty slides");
+    // Measured −4.6e-6. Without the spin energy of the axles that lock (Lumped::spin_work_j)
+    // it was +3.2e-2: tighter than the other audits' 0.5 % so that omission shows.
+    assert!(e.relative_imbalance.abs() < 1e-3, "{e:?}");
+}

@@ -215,3 +215,33 @@ fn trace_is_sampled_at_the_interval() {
     assert!(tr.motor_current_a.iter().cloned().fold(0.0, f64::max) > 300.0, "DC notch 2 draws 0.585 × 552 A");
     assert!(tr.speed_kmh.windows(2).all(|w| w[1] <= w[0] + 1e-6), "speed falls monotonically under notch braking");
 }
+
+/// The balance closes while wheels slide on falling friction: the dissertation's sliding case
+/// (4.5.5, notch 3 at μ 0.2) and eight empties locked under full service at full fidelity,
+/// where the work a sliding wheel does against the rail is creep work at the falling μ.
+#[test]
+fn energy_balance_while_wheels_slide_on_falling_friction() {
+    let empties = serde_json::json!({
+        "consist": [
+            {"preset": "locomotive_es44ac", "count": 1},
+            {"preset": "covered_hopper_empty", "count": 7, "brake": {"net_braking_ratio": 0.25, "rigging_efficiency": 1.0}}
+        ],
+        "initial_speed_kmh": 80, "adhesion": {"constant": 0.08},
+        "braking": {"dynamic_brake": false, "pneumatic": {"application": "full_service"}},
+        "model": {"fidelity": "full"}
+    });
+    for (name, request) in
+        [("ch4.5.5-mu0.2-notch3", case("ch4.5.5-mu0.2-notch3")["request"].clone()), ("1 + 7 empties", empties)]
+    {
+        let mut s = scenario(&request);
+        s.model.energy_audit = true;
+        let p = run(&s);
+        let e = p.energy_audit.unwrap();
+        println!("{name}: {:.2} m, lock-up {:?}, {e:?}", p.stopping_distance_m.unwrap(), p.lockup_vehicles);
+        assert!(p.wheel_lockup, "{name} must slide for this test to mean anything");
+        // The tolerance of the other audits (0.5 %); measured 1.3e-5 on the seed case.
+        assert!(e.relative_imbalance.abs() < 5e-3, "{name}: imbalance {}", e.relative_imbalance);
+        // A slide turns braking into creep work: a tenth of the energy or more goes there.
+        assert!(e.creep_j > 0.1 * e.kinetic_lost_j, "{name}: creep {} of {}", e.creep_j, e.kinetic_lost_j);
+    }
+}

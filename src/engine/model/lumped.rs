@@ -59,6 +59,10 @@ pub struct Lumped {
     /// threshold, the quasi-static wheel chattered between the two forces: 1,574 steps for a
     /// 20-wagon stop at μ 0.08 that takes 150 without the fall).
     locked: Cell<[bool; MAX_AXLES]>,
+    /// Axles rolling at the last accepted step, and the spin energy of the axles that stopped
+    /// spinning since the start (J): the energy audit's account of a wheel locking, whose
+    /// spin the model drops from the kinetic energy at once ([`Lumped::spin_work_j`]).
+    spin: Cell<(usize, f64)>,
 }
 
 /// Most axles a vehicle may have (`api::bounds`: 2, 4, 6 or 8).
@@ -229,6 +233,7 @@ impl Lumped {
             spin_mass_kg: v.wheelset_inertia_kgm2 / (v.wheel_radius_m * v.wheel_radius_m),
             transfer: Self::transfer(v),
             locked: Cell::new([false; MAX_AXLES]),
+            spin: Cell::new((v.axles(), 0.0)),
             index: i,
             x0_m,
             m_eff_kg: v.effective_mass_kg(),
@@ -442,6 +447,7 @@ impl Lumped {
     /// an axle reported at its adhesion limit (normalized creep 1) is locked.
     /// Whether any axle changed.
     pub fn accept(&self, o: &Observation) -> bool {
+        self.spin.set((Self::rolling_in(o, self.index), self.spin_work_j(o)));
         let mut locked = [false; MAX_AXLES];
         if let Some(nc) = o.normalized_creep.get(self.index) {
             for (l, &f) in locked.iter_mut().zip(nc) {
@@ -454,6 +460,21 @@ impl Lumped {
     /// Every axle rolling, as at the brake request.
     pub fn reset(&self) {
         self.locked.set([false; MAX_AXLES]);
+        self.spin.set((self.axles, 0.0));
+    }
+
+    /// The spin energy (J) of the axles that stopped spinning from the start to observation
+    /// `o`, net of those that spun up again. A lumped axle has no spin state: when it locks, its
+    /// ½·(I/r0²)·v² leaves the kinetic energy ([`Lumped::kinetic_energy_j`]) between two
+    /// observations, where a real wheel's brake shoe takes it in the moment the wheel stops; a
+    /// wheel that rolls again gets its spin back the same way, from nothing the model counts.
+    /// The audit counts it as brake work, at the speed of the observation that first sees the
+    /// change (the change happened within the step before, a step's change of speed earlier).
+    pub fn spin_work_j(&self, o: &Observation) -> f64 {
+        let (before, work) = self.spin.get();
+        let now = Self::rolling_in(o, self.index);
+        let v = o.axle_speed_mps.get(self.index).and_then(|s| s.first()).copied().unwrap_or(0.0);
+        work + 0.5 * self.spin_mass_kg * (before as f64 - now as f64) * v * v
     }
 
     /// Kinetic energy (J) at speed v with `rolling` of its axles spinning.

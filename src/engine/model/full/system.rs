@@ -233,8 +233,14 @@ impl TrainModel for FullModel {
         o.elastic_energy_j = pe;
         if let Some(a) = self.audit_off {
             let b = self.n_pos + a;
-            o.work_j =
-                Some(WorkTerms { brakes_j: y[b], resistance_j: y[b + 1], creep_j: y[b + 2], dampers_j: y[b + 3] });
+            // The spin of lumped axles that locked: the one energy a lumped car moves at once.
+            let spin_j: f64 = self.cars.iter().filter_map(|c| c.lumped.as_ref()).map(|l| l.spin_work_j(o)).sum();
+            o.work_j = Some(WorkTerms {
+                brakes_j: y[b] + spin_j,
+                resistance_j: y[b + 1],
+                creep_j: y[b + 2],
+                dampers_j: y[b + 3],
+            });
         }
     }
 
