@@ -217,80 +217,271 @@ fn base64_decode(s: &str) -> Vec<u8> {
     out
 }
 
-/// What the page shows, card by card: its inputs and its numbers.
+/// What the page shows: the line settings and, card by card, its inputs, its numbers and what
+/// its charts hold.
 const READ_PAGE: &str = r#"
+const value = el => el.type === 'checkbox' ? el.checked : el.value;
 return {
   round: Number(document.body.dataset.round),
+  state: document.body.dataset.state,
   errors: window.__dashboardErrors,
+  line: {
+    margin: Number(document.getElementById('safety-margin').value),
+    target: Number(document.getElementById('line-target').value),
+    confidence: Number(document.getElementById('confidence').value),
+    grade: document.getElementById('grade-profile').value,
+    mode: document.getElementById('refresh-mode').value,
+    sd: Object.fromEntries(Array.from(document.querySelectorAll('input[data-sd]')).map(i => [i.dataset.sd, Number(i.value)])),
+  },
   trains: Array.from(document.querySelectorAll('#trains > li')).map(li => {
-    const input = k => li.querySelector('[data-key="' + k + '"]').value;
+    const inputs = Object.fromEntries(Array.from(li.querySelectorAll('[data-key]')).map(i => [i.dataset.key, value(i)]));
     const dd = c => li.querySelector('.' + c);
+    const chart = c => {
+      const u = li.querySelector('.' + c)._u;
+      return u ? { x: u.data[0].length, series: u.series.length, canvas: Boolean(li.querySelector('.' + c + ' canvas')),
+                   defined: u.data.slice(1).map(s => s.filter(v => v !== null && v !== undefined).length) } : null;
+    };
     return {
-      name: input('name'), locomotives: Number(input('locomotives')), wagons: Number(input('wagons')),
-      load: input('load'), speed: Number(input('speed')), mu: Number(input('mu')), motor: input('motor'),
-      control: input('control'), gap: Number(input('gap')),
+      inputs, front_m: li.dataset.frontM === undefined ? null : Number(li.dataset.frontM),
       stop_value: dd('stop-m').dataset.value || null, stop_text: dd('stop-m').textContent,
+      p95_value: dd('p95-m').dataset.value || null, p95_text: dd('p95-m').textContent,
       spacing_status: dd('spacing').dataset.status || null, margin_value: dd('spacing').dataset.value || null,
-      card_status: li.dataset.status, badge: li.querySelector('.badge').textContent,
-      speed_points: (li.querySelector('.speed-plot polyline.curve:not(.marker)') || {getAttribute: () => ''}).getAttribute('points').split(' ').length,
-      coupler_bars: li.querySelectorAll('.coupler-plot rect.buff.bar').length,
+      enforcement_status: dd('enforcement').dataset.status || null, enforcement_value: dd('enforcement').dataset.value || null,
+      warning_value: dd('enforcement').dataset.warning || null, enforcement_text: dd('enforcement').textContent,
+      slides: Number(dd('runs').dataset.slides), runs: dd('runs').textContent,
+      summary: li.querySelector('.consist-summary').textContent,
+      card_status: li.dataset.status, badge: li.querySelector('.badge').textContent, verdict: li.querySelector('.verdict').textContent,
+      speed: chart('speed-chart'), cylinder: chart('cylinder-chart'), coupler: chart('coupler-chart'), histogram: chart('histogram-chart'),
+      cylinder_vehicles: li.querySelector('.cylinder-chart').dataset.vehicles || null,
     };
   }),
-  margin: Number(document.getElementById('safety-margin').value),
-  target: Number(document.getElementById('line-target').value),
-  note: document.getElementById('capabilities').textContent,
+  line_labels: Array.from(document.querySelectorAll('#line-plot text')).map(t => t.textContent),
+  header: document.getElementById('service-status').textContent,
+  round_ms: Number(document.getElementById('service-status').dataset.lastRoundMs),
   foreign: performance.getEntriesByType('resource').map(e => e.name).filter(n => !n.startsWith(location.origin)),
   viewport: [window.innerWidth, window.innerHeight],
 };
 "#;
 
-/// The request the page should have sent for a card, rebuilt from the card's inputs.
-fn request_of(t: &Value) -> Value {
-    let mut consist = vec![json!({"preset": "locomotive_sd90mac", "count": t["locomotives"]})];
-    if t["wagons"].as_f64().unwrap_or(0.0) > 0.0 {
-        consist.push(json!({"preset": t["load"], "count": t["wagons"]}));
-    }
-    let control = match t["control"].as_str().unwrap_or_default() {
-        "mrac" => json!({"mrac": {}}),
-        "pid" => json!({"pid": {}}),
-        notch => json!({"notch": notch.trim_start_matches("notch").parse::<u8>().expect("notchN")}),
-    };
-    // The page's UNCERTAINTY_WANTED, every key of which this service's schema declares.
-    let uncertainty = json!({"adhesion_relative_sd": 0.15, "mass_relative_sd": 0.03, "brake_force_relative_sd": 0.1,
-                             "samples": 100, "seed": 7, "confidence": [0.5, 0.95]});
-    json!({"consist": consist, "initial_speed_kmh": t["speed"], "adhesion": {"constant": t["mu"]},
-           "braking": {"motor": t["motor"], "control": control}, "output": {"trace": true},
-           "uncertainty": uncertainty})
-}
-
+/// A number from the DOM (a string) or from JSON.
 fn number(v: &Value) -> f64 {
-    v.as_str().and_then(|s| s.parse().ok()).unwrap_or_else(|| panic!("not a number in the DOM: {v}"))
+    v.as_f64().or_else(|| v.as_str().and_then(|s| s.parse().ok())).unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
-/// Each card's numbers against direct API calls with the request rebuilt from its inputs.
-async fn check_against_api(app: &TestApp, page: &Value) {
+/// The PredictRequest the page should send for card `index` with its front at `front_m` on
+/// the line, rebuilt here from what the dispatcher typed (the card's inputs and the line
+/// settings), not from the page's code. Distributed power is rebuilt at the rear only (the demo's).
+fn request_of(t: &Value, index: usize, front_m: f64, line: &Value) -> Value {
+    let i = &t["inputs"];
+    let n = |k: &str| number(&i[k]);
+    let count = |k: &str| n(k) as u64;
+    let car = i["car"].as_str().expect("car type");
+    let mut consist = vec![json!({"preset": i["loco"], "count": count("head")})];
+    if count("loaded") > 0 {
+        let mut e = json!({"preset": format!("{car}_loaded"), "count": count("loaded")});
+        if i["gross"] != "" {
+            e["gross_t"] = json!(n("gross"));
+        }
+        consist.push(e);
+    }
+    if count("empty") > 0 {
+        consist.push(json!({"preset": format!("{car}_empty"), "count": count("empty")}));
+    }
+    if count("remote") > 0 {
+        assert_eq!(i["dp"], "rear", "this test rebuilds distributed power at the rear only");
+        consist.push(json!({"preset": i["loco"], "count": count("remote")}));
+    }
+    let mut braking = json!({});
+    if i["air"] != "none" {
+        braking["pneumatic"] = json!({"application": i["air"]});
+        if i["ecp"] == true {
+            braking["pneumatic"]["ecp"] = json!(true);
+        }
+    }
+    match i["dynamic"].as_str().expect("dynamic brake") {
+        "off" => braking["dynamic_brake"] = json!(false),
+        control => {
+            braking["dynamic_brake"] = json!(true);
+            braking["control"] = match control {
+                "mrac" => json!({"mrac": {}}),
+                "pid" => json!({"pid": {}}),
+                notch => json!({"notch": notch.trim_start_matches("notch").parse::<u8>().expect("notchN")}),
+            };
+        }
+    }
+    let mut uncertainty = line["sd"].clone();
+    uncertainty["seed"] = json!(index + 1);
+    uncertainty["confidence"] = json!([line["confidence"]]);
+    uncertainty["return_samples"] = json!(true);
+    let mut output = json!({"trace": true});
+    // What the page's "quick" option says it asks for.
+    if line["mode"] == "quick" {
+        uncertainty["samples"] = json!(100);
+        output["trace_interval_s"] = json!(1.0);
+    }
+    let mut req = json!({"consist": consist, "initial_speed_kmh": n("speed"), "adhesion": {"constant": n("mu")},
+                         "braking": braking, "uncertainty": uncertainty, "output": output});
+    let grade: Vec<Value> = line["grade"]
+        .as_str()
+        .expect("grade")
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let row: Vec<f64> = l.split_whitespace().map(|x| x.parse().expect("grade row")).collect();
+            json!([row[0] - front_m, row[1]])
+        })
+        .collect();
+    if !grade.is_empty() {
+        req["track"] = json!({"gradient_permille": grade});
+    }
+    req
+}
+
+fn severity(status: &Value) -> usize {
+    match status.as_str().unwrap_or_default() {
+        "clear" => 0,
+        "caution" | "warning" => 1,
+        _ => 2,
+    }
+}
+
+/// Each card's numbers, verdict and charts against direct /predict, /spacing and /enforcement
+/// calls with the requests rebuilt from its inputs; returns the predictions.
+async fn check_against_api(app: &TestApp, page: &Value) -> Vec<Value> {
+    let line = &page["line"];
+    let confidence = line["confidence"].as_f64().expect("confidence");
     let trains = page["trains"].as_array().expect("trains");
+    let mut requests: Vec<Value> = Vec::new();
+    let mut predictions: Vec<Value> = Vec::new();
+    let mut front = 0.0;
     for (i, t) in trains.iter().enumerate() {
-        let p = app.predict(&request_of(t)).await;
+        let name = &t["inputs"]["name"];
+        if i > 0 {
+            // Behind the rear of the train ahead (its length the service's) by the card's gap.
+            front =
+                front - predictions[i - 1]["train_length_m"].as_f64().expect("length") - number(&t["inputs"]["gap"]);
+        }
+        assert_eq!(t["front_m"].as_f64(), Some(front), "train {i} ({name}): its front on the line");
+        let req = request_of(t, i, front, line);
+        let p = app.predict(&req).await;
         let stop = p["stopping_distance_m"].as_f64().expect("the demo trains stop");
-        assert_eq!(number(&t["stop_value"]), stop, "train {i} ({}): DOM against /predict", t["name"]);
-        assert_eq!(t["stop_text"], format!("{stop:.1} m"), "train {i}: the number shown");
-        let mut body = json!({"follower": request_of(t), "gap_m": t["gap"], "safety_margin_m": page["margin"]});
-        if i == 0 {
-            body["gap_m"] = page["target"].clone();
-        } else {
-            body["leader"] = request_of(&trains[i - 1]);
+        assert_eq!(number(&t["stop_value"]), stop, "train {i} ({name}): the DOM against /predict");
+        assert!(
+            t["stop_text"].as_str().is_some_and(|s| s.starts_with(&format!("{stop:.1} m"))),
+            "train {i}: the number shown: {}",
+            t["stop_text"]
+        );
+        let q = p["distribution"]["quantiles"]
+            .as_array()
+            .and_then(|qs| qs.iter().find(|q| q["p"].as_f64() == Some(confidence)).cloned())
+            .unwrap_or_else(|| panic!("train {i}: no quantile at {confidence}: {}", p["distribution"]));
+        assert_eq!(number(&t["p95_value"]), number(&q["stopping_distance_m"]), "train {i}: the quantile");
+        let length = p["train_length_m"].as_f64().expect("length");
+        assert!(t["summary"].as_str().is_some_and(|s| s.contains(&format!("{length:.0} m"))), "{}", t["summary"]);
+
+        let gap = if i == 0 { line["target"].clone() } else { json!(number(&t["inputs"]["gap"])) };
+        let mut body =
+            json!({"follower": req, "gap_m": gap, "safety_margin_m": line["margin"], "confidence": confidence});
+        if i > 0 {
+            body["leader"] = requests[i - 1].clone();
         }
         let s = app.post("/spacing", &body).await;
         assert_eq!(s.status, 200, "{}", s.body);
-        assert_eq!(t["spacing_status"], s.body["status"], "train {i}: spacing status");
-        assert_eq!(t["card_status"], s.body["status"], "train {i}: card status");
-        assert_eq!(number(&t["margin_value"]), s.body["margin_m"].as_f64().expect("margin"), "train {i}: margin");
+        assert_eq!(t["spacing_status"], s.body["status"], "train {i} ({name}): spacing status");
+        assert_eq!(number(&t["margin_value"]), number(&s.body["margin_m"]), "train {i}: margin");
+
+        let mut train = req.clone();
+        train.as_object_mut().expect("object").remove("output");
+        train["uncertainty"].as_object_mut().expect("object").remove("return_samples");
+        let body = json!({"train": train, "target": {"distance_m": gap, "speed_kmh": 0}, "confidence": confidence});
+        let e = app.post("/enforcement", &body).await;
+        assert_eq!(e.status, 200, "{}", e.body);
+        assert_eq!(t["enforcement_status"], e.body["status"], "train {i} ({name}): enforcement status");
+        assert_eq!(
+            number(&t["enforcement_value"]),
+            number(&e.body["enforcement_distance_m"]),
+            "train {i}: enforcement point"
+        );
+        assert_eq!(number(&t["warning_value"]), number(&e.body["warning_distance_m"]), "train {i}: warning point");
+
+        // One verdict: the stricter of the two, and never clear beside a slide.
+        let (sev_s, sev_e) = (severity(&s.body["status"]), severity(&e.body["status"]));
+        let slid = p["wheel_lockup"] == true
+            || p["distribution"]["lockup_samples"].as_u64().unwrap_or(0) > 0
+            || q["wheel_lockup"] == true
+            || s.body["wheel_lockup"] == true
+            || e.body["wheel_lockup"] == true;
+        let worst = sev_s.max(sev_e).max(usize::from(slid));
+        assert_eq!(t["card_status"], ["clear", "caution", "violation"][worst], "train {i} ({name}): {t}");
+        let verdict = t["verdict"].as_str().unwrap_or_default();
+        if sev_s != sev_e {
+            let governs = if sev_e > sev_s { "enforcement governs" } else { "spacing governs" };
+            assert!(verdict.starts_with(governs), "train {i}: which governs and why: {verdict}");
+        }
+        if slid {
+            assert!(t["badge"].as_str().is_some_and(|b| b.contains("slide")), "train {i}: the slide on the badge: {t}");
+            assert!(t["slides"].as_u64() > Some(0) && verdict.contains("slid"), "train {i}: {t}");
+        } else {
+            assert_eq!(t["slides"], 0, "train {i}: no slide shown: {}", t["runs"]);
+        }
+
+        // The charts hold the answer's data.
+        let samples = p["trace"]["time_s"].as_array().map_or(0, Vec::len);
+        assert!(
+            t["speed"]["defined"][0].as_u64().is_some_and(|n| n > 1 && n <= samples as u64),
+            "train {i}: {}",
+            t["speed"]
+        );
         let couplers = p["coupler_envelope"].as_array().map_or(0, Vec::len);
-        assert_eq!(t["coupler_bars"], couplers, "train {i}: one buff bar per coupler");
-        let samples = p["trace"]["distance_m"].as_array().map_or(0, Vec::len);
-        assert_eq!(t["speed_points"], samples, "train {i}: the speed curve has every trace sample");
+        assert_eq!(t["coupler"]["x"], couplers, "train {i}: one bar pair per coupler");
+        let bins = p["distribution"]["histogram"]["counts"].as_array().map_or(0, Vec::len);
+        assert_eq!(t["histogram"]["x"], bins, "train {i}: one bar per bin");
+        if let Some(cylinders) = p["trace"]["cylinder_kpa"].as_array() {
+            assert_eq!(t["cylinder"]["canvas"], true, "train {i}: the cylinder-pressure plot is drawn");
+            assert_eq!(t["cylinder"]["x"], samples, "train {i}: every trace sample");
+            assert!(t["cylinder"]["series"].as_u64() >= Some(3), "train {i}: several vehicles: {}", t["cylinder"]);
+            assert_eq!(number(&t["cylinder_vehicles"]), cylinders[0].as_array().map_or(0, Vec::len) as f64);
+        } else {
+            assert_eq!(t["cylinder"], Value::Null, "train {i}: no cylinder plot without the air brake");
+        }
+        requests.push(req);
+        predictions.push(p);
     }
+    predictions
+}
+
+/// Selects `value` in the `<select>` at `css`, by clicking its option.
+async fn select(session: &Session, css: &str, value: &str) {
+    session.click(&format!("{css} option[value=\"{value}\"]")).await;
+}
+
+async fn round_of(session: &Session) -> u64 {
+    session.js("return Number(document.body.dataset.round);").await.as_u64().expect("round")
+}
+
+async fn wait_round_after(session: &Session, what: &str, round: u64) {
+    session
+        .wait_for(
+            what,
+            &format!("Number(document.body.dataset.round) > {round} && document.body.dataset.state === 'ready'"),
+        )
+        .await;
+}
+
+/// Types a 3 + 100-car air-braked train into the first card, as a dispatcher would.
+async fn enter_long_train(session: &Session, loaded: &str) {
+    let card = "#trains > li:nth-child(1)";
+    select(session, &format!("{card} [data-key=loco]"), "locomotive_es44ac").await;
+    session.type_into(&format!("{card} [data-key=head]"), "3").await;
+    session.type_into(&format!("{card} [data-key=remote]"), "0").await;
+    select(session, &format!("{card} [data-key=car]"), "covered_hopper").await;
+    session.type_into(&format!("{card} [data-key=gross]"), "").await;
+    session.type_into(&format!("{card} [data-key=loaded]"), loaded).await;
+    session.type_into(&format!("{card} [data-key=empty]"), "0").await;
+    select(session, &format!("{card} [data-key=air]"), "full_service").await;
+    select(session, &format!("{card} [data-key=dynamic]"), "off").await;
+    session.type_into(&format!("{card} [data-key=mu]"), "0.18").await;
+    session.type_into(&format!("{card} [data-key=speed]"), "75\u{E007}").await;
 }
 
 async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
@@ -301,21 +492,30 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     let extra = |i: usize| frame[i].as_i64().unwrap_or(0);
     session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
     session.wait_for("a 1280×800 viewport", "window.innerWidth === 1280 && window.innerHeight === 800").await;
-    session.wait_for("the first predictions", "Number(document.body.dataset.round) >= 1").await;
+    session.wait_for("the first round", "Number(document.body.dataset.round) >= 1").await;
     let page = session.js(READ_PAGE).await;
     assert_eq!(page["viewport"], json!([1280, 800]), "the window is 1280×800");
-    let trains = page["trains"].as_array().expect("trains");
+    let trains = page["trains"].as_array().expect("trains").clone();
     assert!(trains.len() >= 3, "the demo line has several trains: {page}");
-    let statuses: Vec<&str> = trains.iter().filter_map(|t| t["badge"].as_str()).collect();
-    assert!(statuses.iter().all(|s| ["clear", "caution", "violation"].contains(s)), "{statuses:?}");
     assert_eq!(page["foreign"], json!([]), "nothing loaded from elsewhere");
-    // This service offers uncertainty and /enforcement: the muted note names neither as missing.
-    let note = page["note"].as_str().unwrap_or_default();
-    assert!(
-        !note.contains("/enforcement") && !note.contains("uncertainty"),
-        "the note names only what is missing: {note}"
-    );
-    check_against_api(&app, &page).await;
+    println!("first round of the demo line, as the page timed it: {} ms", page["round_ms"]);
+    let predictions = check_against_api(&app, &page).await;
+    // A sliding train shows its slide (the demo has one), and no card is clear beside a slide.
+    assert!(predictions.iter().any(|p| p["wheel_lockup"] == true), "the demo line has a train that slides");
+    for t in &trains {
+        assert!(t["slides"] == 0 || t["card_status"] != "clear", "clear beside a slide: {t}");
+    }
+    // The line: every train at its real length, and the target.
+    let labels = page["line_labels"].to_string();
+    for p in &predictions {
+        assert!(labels.contains(&format!("{:.0} m", number(&p["train_length_m"]))), "{labels}");
+    }
+    assert!(labels.contains("stop target"), "{labels}");
+    // The model version in the header (and so in the screenshot) is the service's.
+    let health = app.get("/healthz").await;
+    let version = health.body["model_version"].as_str().expect("model version");
+    assert!(page["header"].as_str().is_some_and(|h| h.contains(version)), "{} against {version}", page["header"]);
+
     // The inputs' bounds are the service's, read from its OpenAPI document (api::bounds).
     let b = ptc_brake::api::bounds::INITIAL_SPEED_KMH;
     let bounds = session
@@ -334,8 +534,12 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         [Some(m.min), Some(m.max)],
         "the safety margin's bounds: {margin}"
     );
-    let first_round_ms = session.js("return document.getElementById('service-status').dataset.lastRoundMs;").await;
-    println!("first round of predictions and spacings, as the page timed it: {} ms", number(&first_round_ms));
+    // The vehicle library is the schema's.
+    let locos = session
+        .js("return Array.from(document.querySelectorAll('#trains > li:first-child [data-key=loco] option')).map(o => o.value);")
+        .await;
+    assert!(locos.as_array().is_some_and(|l| l.len() >= 4 && l.contains(&json!("locomotive_es44ac"))), "{locos}");
+
     session.screenshot(&shots.join("dashboard-1280x800.png")).await;
     // The whole page at 1280 px wide, for the README.
     let height = session.js("return document.documentElement.scrollHeight;").await.as_i64().expect("height");
@@ -347,27 +551,50 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         shots.join("dashboard.png")
     };
     session.screenshot(&shot).await;
+    session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
 
-    // Edit the second train's speed with the keyboard (Enter submits) and see the answer change.
-    let card = "#trains > li:nth-child(2)";
-    let before = page["trains"][1]["stop_value"].clone();
-    let round = page["round"].as_u64().expect("round");
-    session.type_into(&format!("{card} [data-key=speed]"), "45\u{E007}").await;
-    session
-        .wait_for(
-            "the edited train's new prediction",
-            &format!("Number(document.body.dataset.round) > {round} && document.querySelector('{card} .stop-m').dataset.value !== {before}"),
-        )
-        .await;
+    // A 3 + 100-car air-braked train typed into the first card: the same numbers as the API.
+    let round = round_of(&session).await;
+    enter_long_train(&session, "100").await;
+    wait_round_after(&session, "the 3 + 100-car train's round", round).await;
     let page = session.js(READ_PAGE).await;
-    assert_eq!(page["trains"][1]["speed"], 45.0);
-    check_against_api(&app, &page).await;
-    assert!(number(&page["trains"][1]["stop_value"]) < number(&before), "slower, so a shorter stop");
+    let first = &page["trains"][0];
+    assert_eq!(
+        (first["inputs"]["head"].clone(), first["inputs"]["loaded"].clone()),
+        (json!("3"), json!("100")),
+        "{first}"
+    );
+    assert_eq!(number(&first["inputs"]["speed"]), 75.0);
+    println!("round after typing the 3 + 100-car train, as the page timed it: {} ms", page["round_ms"]);
+    let predictions = check_against_api(&app, &page).await;
+    assert_eq!(predictions[0]["coupler_envelope"].as_array().map(Vec::len), Some(102), "3 + 100 vehicles");
+    assert!(predictions[0]["pneumatic"]["max_cylinder_kpa"].as_f64().is_some_and(|k| k > 0.0));
+
+    // A running refresh can be cancelled; the service's work stops with it.
+    select(&session, "#refresh-mode", "thorough").await;
+    session.click("#line-form button[type=submit]").await;
+    session.wait_for("a thorough refresh under way", "document.body.dataset.state === 'computing'").await;
+    app.wait_busy(1).await;
+    session.click("#cancel-refresh").await;
+    session.wait_for("the cancellation", "document.body.dataset.state === 'cancelled'").await;
+    let text = session.js("return document.getElementById('refresh-text').textContent;").await;
+    assert!(text.as_str().is_some_and(|t| t.starts_with("cancelled")), "{text}");
+    let t0 = Instant::now();
+    while app.state.pool.busy() > 0 {
+        assert!(t0.elapsed() < Duration::from_secs(5), "the service still simulates 5 s after the cancellation");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    println!("pool idle {:.0} ms after the cancellation was shown", t0.elapsed().as_secs_f64() * 1000.0);
+    select(&session, "#refresh-mode", "quick").await;
+    let round = round_of(&session).await;
+    session.click("#line-form button[type=submit]").await;
+    wait_round_after(&session, "the quick round again", round).await;
 
     // A problem from the API is shown next to the field it names.
-    let round = page["round"].as_u64().expect("round");
+    let card = "#trains > li:nth-child(2)";
+    let round = round_of(&session).await;
     session.type_into(&format!("{card} [data-key=speed]"), "300\u{E007}").await;
-    session.wait_for("the answer to a bad speed", &format!("Number(document.body.dataset.round) > {round}")).await;
+    wait_round_after(&session, "the answer to a bad speed", round).await;
     let shown = session
         .js(&format!(
             "const i = document.querySelector('{card} [data-key=speed]');
@@ -384,24 +611,25 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     );
     assert_eq!(shown["beside"], true);
     assert_eq!(shown["status"], "error");
-    assert_eq!(shown["behind"], "unknown", "the train behind has nothing to be spaced against");
+    assert_eq!(shown["behind"], "unknown", "the train behind cannot be placed without the length of the train ahead");
+    let round = round_of(&session).await;
+    session.type_into(&format!("{card} [data-key=speed]"), "70\u{E007}").await;
+    wait_round_after(&session, "the speed put back", round).await;
 
     // Keyboard: labels name every input, and Tab goes from one field to the next.
     let unlabelled = session
-        .js("return Array.from(document.querySelectorAll('input, select')).filter(i => !i.labels || i.labels.length === 0).map(i => i.id);")
+        .js("return Array.from(document.querySelectorAll('input, select, textarea')).filter(i => !i.labels || i.labels.length === 0).map(i => i.id);")
         .await;
     assert_eq!(unlabelled, json!([]), "inputs without a label");
-    session.type_into(&format!("{card} [data-key=locomotives]"), "1\u{E004}").await;
+    session.type_into(&format!("{card} [data-key=head]"), "2\u{E004}").await;
     let focused = session.js("return document.activeElement.dataset.key || document.activeElement.id;").await;
-    assert_eq!(focused, "wagons", "Tab moves from locomotives to wagons");
+    assert_eq!(focused, "remote", "Tab moves from the head-end units to the remote units");
 
     // Add a train at the rear, then remove it again.
-    let round = session.js("return Number(document.body.dataset.round);").await.as_u64().expect("round");
-    let cards = trains.len();
+    let round = round_of(&session).await;
+    let cards = session.js("return document.querySelectorAll('#trains > li').length;").await.as_u64().expect("cards");
     session.click("#add-train").await;
-    session
-        .wait_for("the added train's prediction", &format!("Number(document.body.dataset.round) > {round} && document.querySelectorAll('#trains > li').length === {}", cards + 1))
-        .await;
+    wait_round_after(&session, "the added train's round", round).await;
     let added = session
         .js(&format!(
             "return document.querySelector('#trains > li:nth-child({}) .stop-m').dataset.value || null;",
@@ -429,116 +657,19 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     assert!(narrow["overflow"].as_i64().is_some_and(|o| o <= 0), "horizontal overflow: {narrow}");
     session.screenshot(&shots.join("dashboard-narrow.png")).await;
 
+    // Optional: the refresh time of a longer first train (PTC_DASHBOARD_WAGONS=250).
+    if let Ok(wagons) = std::env::var("PTC_DASHBOARD_WAGONS") {
+        session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
+        let round = round_of(&session).await;
+        enter_long_train(&session, &wagons).await;
+        wait_round_after(&session, "the longer train's round", round).await;
+        let page = session.js(READ_PAGE).await;
+        println!("round after typing 3 + {wagons} cars, as the page timed it: {} ms", page["round_ms"]);
+        assert!(page["trains"][0]["stop_value"].is_string(), "{}", page["trains"][0]);
+    }
+
     let errors = session.js("return window.__dashboardErrors;").await;
     assert_eq!(errors, json!([]), "console errors or uncaught exceptions on the page");
-
-    future_fields(&session, &app, &shots, &frame).await;
-}
-
-/// Stands in for the parts of the service that do not exist yet, in the browser only: answers
-/// with the shapes of `ptc.md` (`uncertainty` in the schema, `distribution`, `POST
-/// /enforcement`) and `airbrake.md` (a per-vehicle cylinder-pressure trace), built around the
-/// real service's answers, so that the page's drawing of them runs and is checked now. The
-/// numbers are placeholders for rendering, not predictions.
-const FUTURE_SERVICE: &str = r#"
-(() => {
-  const real = window.fetch.bind(window);
-  const json = (v) => new Response(JSON.stringify(v), { status: 200, headers: { "content-type": "application/json" } });
-  window.__sentUncertainty = [];
-  const strip = (r) => { if (r && r.uncertainty) { window.__sentUncertainty.push(Object.keys(r.uncertainty)); delete r.uncertainty; } return r; };
-  const forward = async (path, init, body) => (await real(path, Object.assign({}, init, { body: JSON.stringify(body) }))).json();
-  window.fetch = async (path, init) => {
-    init = init || {};
-    if (path === "/openapi.json") {
-      const doc = await (await real(path, init)).json();
-      doc.components.schemas.PredictRequest.properties.uncertainty = { type: "object", properties: {
-        adhesion_relative_sd: { type: "number" }, samples: { type: "integer" }, seed: { type: "integer" }, confidence: { type: "array" } } };
-      doc.paths["/enforcement"] = { post: {} };
-      return json(doc);
-    }
-    if (path === "/predict") {
-      // A real refusal (503 while an earlier round drains) goes to the page as it came.
-      const r = await real(path, Object.assign({}, init, { body: JSON.stringify(strip(JSON.parse(init.body))) }));
-      if (!r.ok) return r;
-      const p = await r.json();
-      const d = p.stopping_distance_m;
-      p.distribution = { samples: 100, seed: 7, nominal_m: d, mean_m: d, sd_m: 0.05 * d, not_stopped_share: 0,
-        quantiles: [{ p: 0.5, stopping_distance_m: d, ci95_m: [0.99 * d, 1.01 * d] }, { p: 0.95, stopping_distance_m: 1.1 * d, ci95_m: [1.08 * d, 1.12 * d] }],
-        histogram: { edges_m: [0.9 * d, 0.95 * d, d, 1.05 * d, 1.1 * d, 1.15 * d], counts: [5, 20, 40, 25, 10] } };
-      const vehicles = p.coupler_envelope.length + 1;
-      p.trace.brake_cylinder_kpa = p.trace.time_s.map((t) => Array.from({ length: vehicles }, (_, i) => Math.max(0, 441 * (1 - Math.exp(-(t - 0.5 * i) / 7)))));
-      return json(p);
-    }
-    if (path === "/spacing") {
-      const b = JSON.parse(init.body);
-      strip(b.follower); strip(b.leader);
-      return json(await forward(path, init, b));
-    }
-    if (path === "/enforcement") {
-      const b = JSON.parse(init.body);
-      const p = await forward("/predict", init, strip(b.train));
-      const v_mps = b.train.initial_speed_kmh / 3.6;
-      const braking = p.stopping_distance_m;
-      const enforcement = b.target.distance_m - braking - 2 * v_mps;
-      const warning = enforcement - 10 * v_mps;
-      return json({ status: enforcement <= 0 ? "enforce" : warning <= 0 ? "warning" : "clear", braking_distance_m: braking,
-        enforcement_distance_m: enforcement, warning_distance_m: warning,
-        curve: [{ speed_kmh: 0, braking_distance_m: 0, braking_start_m: b.target.distance_m },
-                { speed_kmh: b.train.initial_speed_kmh, braking_distance_m: braking, braking_start_m: b.target.distance_m - braking }] });
-    }
-    return real(path, init);
-  };
-})();
-"#;
-
-/// The page with the fields the service will gain: each is drawn, with no page error.
-async fn future_fields(session: &Session, app: &TestApp, shots: &Path, frame: &Value) {
-    let extra = |i: usize| frame[i].as_i64().unwrap_or(0);
-    session.post("/window/rect", json!({"width": 1280 + extra(0), "height": 800 + extra(1)})).await;
-    session
-        .post(
-            "/goog/cdp/execute",
-            json!({"cmd": "Page.addScriptToEvaluateOnNewDocument", "params": {"source": FUTURE_SERVICE}}),
-        )
-        .await;
-    session.post("/url", json!({"url": app.url("/dashboard")})).await;
-    session.wait_for("the first predictions with the future fields", "Number(document.body.dataset.round) >= 1").await;
-    let seen = session
-        .js(r#"
-          const li = document.querySelector('#trains > li:nth-child(2)');
-          return {
-            nominal: li.querySelector('.stop-m').dataset.value, p95: li.querySelector('.p95-m').dataset.value,
-            histogram_hidden: li.querySelector('.histogram-figure').hidden,
-            bars: li.querySelectorAll('.histogram-plot rect').length,
-            cylinder_hidden: li.querySelector('.cylinder-figure').hidden,
-            cells: li.querySelectorAll('.cylinder-plot rect').length,
-            samples: li.querySelector('.speed-plot polyline.curve:not(.marker)').getAttribute('points').split(' ').length,
-            couplers: li.querySelectorAll('.coupler-plot rect.buff.bar').length,
-            enforcement: li.querySelector('.enforcement').textContent,
-            labels: Array.from(li.querySelectorAll('.speed-plot text')).map(t => t.textContent).join(' | '),
-            note: document.getElementById('capabilities').textContent,
-            sent: window.__sentUncertainty, errors: window.__dashboardErrors,
-          };"#)
-        .await;
-    let nominal = number(&seen["nominal"]);
-    assert_eq!(number(&seen["p95"]), 1.1 * nominal, "P95 from the distribution: {seen}");
-    assert_eq!((seen["histogram_hidden"].clone(), seen["bars"].clone()), (json!(false), json!(5)), "{seen}");
-    let vehicles = seen["couplers"].as_u64().expect("couplers") + 1;
-    assert_eq!(seen["cylinder_hidden"], false, "{seen}");
-    assert_eq!(
-        seen["cells"].as_u64(),
-        seen["samples"].as_u64().map(|n| n * vehicles),
-        "one cell per sample and vehicle: {seen}"
-    );
-    assert!(seen["enforcement"].as_str().is_some_and(|t| t.contains("brake within")), "{seen}");
-    let labels = seen["labels"].as_str().unwrap_or_default();
-    assert!(labels.contains("warning") && labels.contains("enforcement"), "markers on the speed plot: {labels}");
-    assert!(seen["note"].as_str().is_some_and(|n| !n.contains("/enforcement") && !n.contains("uncertainty")), "{seen}");
-    let known = json!(["adhesion_relative_sd", "samples", "seed", "confidence"]);
-    let sent = seen["sent"].as_array().expect("sent");
-    assert!(!sent.is_empty() && sent.iter().all(|k| *k == known), "only the keys the schema declares: {seen}");
-    assert_eq!(seen["errors"], json!([]), "page errors with the future fields");
-    session.screenshot(&shots.join("dashboard-future-fields.png")).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -579,8 +710,14 @@ async fn dashboard_is_served_self_contained() {
         .match_indices("://")
         .map(|(i, _)| &html[html[..i].rfind(['"', '\'', ' ', '(']).map_or(0, |j| j + 1)..(i + 30).min(html.len())])
         .filter(|s| !s.starts_with("http://www.w3.org/2000/svg"))
+        // The vendored uPlot's banner comment names its home; it is no reference.
+        .filter(|s| !s.starts_with("https://github.com/leeoniya/uPlot"))
         .collect();
     assert!(foreign.is_empty(), "external references: {foreign:?}");
     assert!(!html.contains("<script src") && !html.contains("<link"), "everything is inline");
-    assert!(html.contains("/predict") && html.contains("/spacing"), "the page calls the API");
+    assert!(
+        html.contains("/predict") && html.contains("/spacing") && html.contains("/enforcement"),
+        "the page calls the API"
+    );
+    assert!(html.contains("var uPlot="), "uPlot is inlined");
 }

@@ -1,43 +1,34 @@
 "use strict";
-// The dispatch dashboard: a line of trains, each predicted with POST /predict and checked
-// against the train ahead with POST /spacing. Everything is drawn by hand in SVG (no library).
-// Fields that later versions of the service will add (distribution, /enforcement, the air
-// brake's cylinder pressures) are detected in /openapi.json and in the answers, and drawn when
-// present, so the page needs no change when they land.
+// The dispatch dashboard: a line of trains, front first. For each train, in line order, the
+// page asks POST /predict (nominal run with its trace, and its samples), then POST /spacing
+// against the train ahead (the same two requests, so both come from the cache), then POST
+// /enforcement toward the rear of the train ahead (or the stop target) on the same train. Each
+// card is drawn as its answers arrive; a new refresh or "Cancel refresh" aborts the running one
+// (the service then cancels its work). Charts are uPlot's; the line diagram is SVG.
 
 (function () {
   const SVG_NS = "http://www.w3.org/2000/svg";
 
   // The demo line, front first. Gaps are from each train's front to the rear of the train ahead.
   const DEMO_LINE = [
-    { name: "M 210 mixed", locomotives: 2, wagons: 6, load: "wagon_loaded", speed: 60, mu: 0.3, motor: "ac", control: "mrac", gap: 0 },
-    { name: "U 415 grain", locomotives: 1, wagons: 8, load: "wagon_loaded", speed: 70, mu: 0.25, motor: "dc", control: "notch3", gap: 1400 },
-    { name: "L 77 local", locomotives: 1, wagons: 4, load: "wagon_loaded", speed: 90, mu: 0.12, motor: "dc", control: "notch2", gap: 600 },
-    { name: "E 102 empties", locomotives: 1, wagons: 10, load: "wagon_empty", speed: 100, mu: 0.1, motor: "ac", control: "pid", gap: 500 },
+    { name: "Q 101 grain", loco: "locomotive_es44ac", head: 3, remote: 0, dp: "middle", car: "covered_hopper", gross: null, loaded: 100, empty: 0, air: "full_service", ecp: false, dynamic: "off", speed: 80, mu: 0.2, gap: 0 },
+    { name: "M 210 mixed", loco: "locomotive_et44ac", head: 2, remote: 1, dp: "rear", car: "tank_car", gross: 110, loaded: 60, empty: 20, air: "full_service", ecp: false, dynamic: "off", speed: 70, mu: 0.25, gap: 1500 },
+    { name: "L 77 local", loco: "locomotive_sd90mac", head: 1, remote: 0, dp: "middle", car: "wagon", gross: null, loaded: 3, empty: 0, air: "none", ecp: false, dynamic: "notch3", speed: 90, mu: 0.2, gap: 900 },
+    { name: "E 102 empties", loco: "locomotive_sd40_2", head: 2, remote: 0, dp: "middle", car: "gondola", gross: null, loaded: 0, empty: 50, air: "emergency", ecp: true, dynamic: "off", speed: 60, mu: 0.3, gap: 800 },
   ];
 
-  // Sent only when the service's PredictRequest schema declares `uncertainty`, and then only
-  // the keys that schema knows.
-  const UNCERTAINTY_WANTED = {
-    adhesion_relative_sd: 0.15, mass_relative_sd: 0.03, brake_force_relative_sd: 0.1,
-    samples: 100, seed: 7, confidence: [0.5, 0.95],
-  };
+  // What "quick" changes (and says in the page): fewer samples, a coarser trace. "thorough"
+  // leaves both to the service.
+  const QUICK = { samples: 100, trace_interval_s: 1 };
 
-  const state = {
-    trains: [],
-    nextId: 1,
-    generation: 0,
-    rounds: 0,
-    caps: { uncertaintyKeys: null, enforcement: false },
-    results: [],
-  };
+  const state = { doc: null, trains: [], nextId: 1, run: null, rounds: 0, results: [], presets: { locomotive: [], car: [] } };
 
   const $ = (sel, root) => (root || document).querySelector(sel);
   const $$ = (sel, root) => Array.from((root || document).querySelectorAll(sel));
+  const finite = (x) => typeof x === "number" && Number.isFinite(x);
 
   function fmt(x, digits) {
-    if (x === null || x === undefined || !Number.isFinite(x)) return "–";
-    return x.toFixed(digits);
+    return finite(x) ? x.toFixed(digits) : "–";
   }
 
   function svg(tag, attrs, parent) {
@@ -57,7 +48,6 @@
     while (node.firstChild) node.removeChild(node.firstChild);
   }
 
-  // Round axis ticks: about `count` of them across [lo, hi].
   function ticks(lo, hi, count) {
     const span = hi - lo;
     if (!(span > 0)) return [lo];
@@ -75,37 +65,39 @@
     return $("#auth-token").value.trim();
   }
 
-  // How often a call is repeated after a 503 (pool full) before the page shows the problem.
   const RETRIES_ON_503 = 8;
 
-  // Runs f over items one after another (f may return a promise or null), in order.
-  async function inTurn(items, f) {
-    const out = [];
-    for (let i = 0; i < items.length; i++) out.push(await f(items[i], i));
-    return out;
+  function sleep(ms, signal) {
+    return new Promise((resolve) => {
+      const id = setTimeout(resolve, ms);
+      if (signal) signal.addEventListener("abort", () => { clearTimeout(id); resolve(); }, { once: true });
+    });
   }
 
-  async function call(method, path, body) {
+  // One API call; never throws. `aborted` when the refresh it belongs to was cancelled.
+  async function call(method, path, body, signal) {
     const headers = { accept: "application/json, application/problem+json" };
     if (body !== undefined) headers["content-type"] = "application/json";
     if (token()) headers.authorization = "Bearer " + token();
     let res;
-    // A full pool answers 503 with Retry-After: wait as told and ask again, a few times, as
-    // another client's (or this page's previous round's) sampled requests drain.
     for (let attempt = 0; ; attempt++) {
       try {
-        res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+        res = await fetch(path, { method, headers, signal, body: body === undefined ? undefined : JSON.stringify(body) });
       } catch (e) {
+        if (signal && signal.aborted) return { ok: false, aborted: true };
         return { ok: false, problem: { title: "Service unreachable", detail: String(e) } };
       }
+      // A full pool answers 503 with Retry-After: wait as told and ask again, a few times.
       if (res.status !== 503 || attempt >= RETRIES_ON_503) break;
       const wait_s = Number(res.headers.get("retry-after")) || 1;
-      await new Promise((resolve) => setTimeout(resolve, 1000 * Math.min(wait_s, 5)));
+      await sleep(1000 * Math.min(wait_s, 5), signal);
+      if (signal && signal.aborted) return { ok: false, aborted: true };
     }
     let data = null;
     try {
       data = await res.json();
     } catch (e) {
+      if (signal && signal.aborted) return { ok: false, aborted: true };
       data = null;
     }
     if (res.ok) return { ok: true, data };
@@ -115,14 +107,11 @@
 
   function resolveRef(doc, schema) {
     let s = schema;
-    for (let i = 0; s && s.$ref && i < 10; i++) {
-      const name = s.$ref.split("/").pop();
-      s = doc.components && doc.components.schemas ? doc.components.schemas[name] : null;
-    }
+    for (let i = 0; s && s.$ref && i < 10; i++) s = doc.components.schemas[s.$ref.split("/").pop()];
     return s;
   }
 
-  // A schema with its Option<T> wrapper (oneOf [null, T]) and $refs taken off.
+  // A schema with its Option<T> wrapper (oneOf [T, null]) and $refs taken off.
   function unwrap(doc, schema) {
     let s = resolveRef(doc, schema);
     for (const alt of (s && (s.oneOf || s.anyOf)) || []) {
@@ -132,7 +121,6 @@
     return s;
   }
 
-  // The schema at "Root.a.b" of the OpenAPI document's components.
   function schemaAt(doc, dotted) {
     const [root, ...path] = dotted.split(".");
     let s = unwrap(doc, { $ref: "#/components/schemas/" + root });
@@ -140,98 +128,211 @@
     return s;
   }
 
-  // The service's bounds on the inputs that carry them (data-bounds): its OpenAPI document
-  // states each once (from api::bounds), so the page restates none.
+  // Every bound of an input is the service's, from its OpenAPI document (api::bounds).
   function applyBounds(doc) {
     const inputs = [...$$("input[data-bounds]"), ...$("#train-template").content.querySelectorAll("input[data-bounds]")];
     for (const input of inputs) {
       const s = schemaAt(doc, input.dataset.bounds);
-      if (s && typeof s.minimum === "number") input.min = String(s.minimum);
-      if (s && typeof s.maximum === "number") input.max = String(s.maximum);
+      if (!s) continue;
+      const lo = finite(s.minimum) ? s.minimum : s.exclusiveMinimum;
+      const hi = finite(s.maximum) ? s.maximum : s.exclusiveMaximum;
+      if (finite(lo)) input.min = String(lo);
+      if (finite(hi)) input.max = String(hi);
     }
   }
 
-  // Which optional parts the service offers, and its bounds, from its own OpenAPI document.
-  async function detectCapabilities() {
-    const answer = await call("GET", "/openapi.json");
-    if (!answer.ok || !answer.data) return;
-    const doc = answer.data;
-    applyBounds(doc);
-    const request = resolveRef(doc, { $ref: "#/components/schemas/PredictRequest" });
-    const property = request && request.properties ? request.properties.uncertainty : null;
-    if (property) {
-      let u = resolveRef(doc, property);
-      // Option<T> is written as oneOf [null, T].
-      const alternatives = (u && (u.oneOf || u.anyOf)) || [];
-      for (const alt of alternatives) {
-        const r = resolveRef(doc, alt);
-        if (r && r.properties) u = r;
+  // The vehicle library, from the schema's Preset enum: locomotives, and car types that come
+  // loaded and empty.
+  function applyPresets(doc) {
+    const names = (schemaAt(doc, "Preset") || {}).enum || [];
+    state.presets.locomotive = names.filter((n) => n.startsWith("locomotive_"));
+    state.presets.car = names.filter((n) => n.endsWith("_loaded") && names.includes(n.replace(/_loaded$/, "_empty"))).map((n) => n.replace(/_loaded$/, ""));
+    const label = (n) => (n.startsWith("locomotive_") ? n.slice("locomotive_".length).toUpperCase() : n).replace(/_/g, " ");
+    for (const select of $("#train-template").content.querySelectorAll("select[data-presets]")) {
+      clear(select);
+      for (const n of state.presets[select.dataset.presets]) {
+        const o = document.createElement("option");
+        o.value = n;
+        o.textContent = label(n);
+        select.appendChild(o);
       }
-      state.caps.uncertaintyKeys = u && u.properties ? Object.keys(u.properties) : [];
     }
-    state.caps.enforcement = Boolean(doc.paths && doc.paths["/enforcement"] && doc.paths["/enforcement"].post);
   }
 
   async function serviceStatus() {
     const health = await call("GET", "/healthz");
-    $("#service-status").textContent = health.ok
-      ? "service ok · model " + health.data.model_version
-      : "service not answering: " + (health.problem.detail || health.problem.title);
+    const node = $("#service-status");
+    if (health.ok) {
+      node.textContent = "service ok · model " + health.data.model_version;
+      node.dataset.modelVersion = health.data.model_version;
+    } else {
+      node.textContent = "service not answering: " + (health.problem.detail || health.problem.title);
+    }
   }
 
-  // ---- requests -------------------------------------------------------------------------
+  // ---- line settings and trains ---------------------------------------------------------
 
-  function controlSpec(control) {
-    if (control === "mrac") return { mrac: {} };
-    if (control === "pid") return { pid: {} };
-    return { notch: Number(control.replace("notch", "")) };
+  function numberOf(input, optional) {
+    const text = input.value.trim();
+    if (text === "" && optional) return { ok: true, value: null };
+    const v = text === "" ? NaN : Number(text);
+    return Number.isFinite(v) ? { ok: true, value: v } : { ok: false };
   }
 
-  function predictRequest(t) {
-    const consist = [{ preset: "locomotive_sd90mac", count: t.locomotives }];
-    if (t.wagons > 0) consist.push({ preset: t.load, count: t.wagons });
+  // Rows "position gradient" (spaces, commas or semicolons between them); null when malformed.
+  function parseGrade(text) {
+    const rows = [];
+    for (const line of text.split("\n")) {
+      if (line.trim() === "") continue;
+      const parts = line.trim().split(/[\s,;]+/).map(Number);
+      if (parts.length !== 2 || !parts.every(Number.isFinite)) return null;
+      rows.push(parts);
+    }
+    return rows;
+  }
+
+  function readLine() {
+    let ok = true;
+    const out = { sd: {} };
+    for (const [id, key] of [["safety-margin", "margin"], ["line-target", "target"], ["confidence", "confidence"]]) {
+      const input = document.getElementById(id);
+      setFieldError(input, "");
+      const n = numberOf(input);
+      if (!n.ok) {
+        setFieldError(input, "enter a number");
+        ok = false;
+      }
+      out[key] = n.value;
+    }
+    for (const input of $$("input[data-sd]")) {
+      setFieldError(input, "");
+      const n = numberOf(input);
+      if (!n.ok) {
+        setFieldError(input, "enter a number");
+        ok = false;
+      }
+      out.sd[input.dataset.sd] = n.value;
+    }
+    const grade = $("#grade-profile");
+    setFieldError(grade, "");
+    out.grade = parseGrade(grade.value);
+    if (!out.grade) {
+      setFieldError(grade, "each row: a position in m and a gradient in ‰");
+      ok = false;
+    }
+    out.mode = $("#refresh-mode").value;
+    return ok ? out : null;
+  }
+
+  function controlSpec(choice) {
+    if (choice === "mrac") return { mrac: {} };
+    if (choice === "pid") return { pid: {} };
+    return { notch: Number(choice.replace("notch", "")) };
+  }
+
+  // The consist, with the input each entry's fields come from (for problems naming
+  // `consist[i].…`): head-end units, loaded cars then empties, remote units mid-train (after
+  // half the cars) or at the rear.
+  function consistOf(t) {
+    const entries = [];
+    const push = (entry, keys) => entries.push({ entry, keys });
+    push({ preset: t.loco, count: t.head }, { count: "head", preset: "loco" });
+    const blocks = [];
+    if (t.loaded > 0) blocks.push({ preset: t.car + "_loaded", count: t.loaded, gross: t.gross, key: "loaded" });
+    if (t.empty > 0) blocks.push({ preset: t.car + "_empty", count: t.empty, gross: null, key: "empty" });
+    const carBlock = (b, count) => {
+      const e = { preset: b.preset, count };
+      if (b.gross !== null) e.gross_t = b.gross;
+      push(e, { count: b.key, preset: "car", gross_t: "gross" });
+    };
+    const cars = t.loaded + t.empty;
+    const remote = () => push({ preset: t.loco, count: t.remote }, { count: "remote", preset: "loco" });
+    if (t.remote > 0 && t.dp === "middle" && cars > 1) {
+      let before = Math.ceil(cars / 2);
+      const after = [];
+      for (const b of blocks) {
+        const here = Math.min(b.count, before);
+        if (here > 0) carBlock(b, here);
+        if (b.count - here > 0) after.push([b, b.count - here]);
+        before -= here;
+      }
+      remote();
+      for (const [b, n] of after) carBlock(b, n);
+    } else {
+      for (const b of blocks) carBlock(b, b.count);
+      if (t.remote > 0) remote();
+    }
+    return entries;
+  }
+
+  // The train's PredictRequest at its place on the line: `front_m` is its front's line position.
+  function predictRequest(t, index, front_m, line) {
+    const entries = consistOf(t);
+    const braking = {};
+    if (t.air !== "none") {
+      braking.pneumatic = { application: t.air };
+      if (t.ecp) braking.pneumatic.ecp = true;
+    }
+    if (t.dynamic === "off") braking.dynamic_brake = false;
+    else {
+      braking.dynamic_brake = true;
+      braking.control = controlSpec(t.dynamic);
+    }
+    const uncertainty = Object.assign({}, line.sd, { seed: index + 1, confidence: [line.confidence], return_samples: true });
+    const output = { trace: true };
+    if (line.mode === "quick") {
+      uncertainty.samples = QUICK.samples;
+      output.trace_interval_s = QUICK.trace_interval_s;
+    }
     const req = {
-      consist,
+      consist: entries.map((e) => e.entry),
       initial_speed_kmh: t.speed,
       adhesion: { constant: t.mu },
-      braking: { motor: t.motor, control: controlSpec(t.control) },
-      output: { trace: true },
+      braking,
+      uncertainty,
+      output,
     };
-    const keys = state.caps.uncertaintyKeys;
-    if (keys && keys.length) {
-      const u = {};
-      for (const k of keys) if (k in UNCERTAINTY_WANTED) u[k] = UNCERTAINTY_WANTED[k];
-      req.uncertainty = u;
-    }
-    return req;
+    // The line's profile seen from this train's front (the service's positions are from there).
+    if (line.grade.length) req.track = { gradient_permille: line.grade.map(([x, g]) => [x - front_m, g]) };
+    return { req, entries };
+  }
+
+  // The same train for /enforcement: its distances need no trace, nor every sample back.
+  function enforcementTrain(req) {
+    const train = Object.assign({}, req, { uncertainty: Object.assign({}, req.uncertainty) });
+    delete train.output;
+    delete train.uncertainty.return_samples;
+    return train;
   }
 
   function consistSummary(t) {
-    const locos = t.locomotives + " × SD90MAC " + t.motor.toUpperCase();
-    const wagons = t.wagons > 0 ? " + " + t.wagons + " " + (t.load === "wagon_empty" ? "empty" : "loaded") + " wagon" + (t.wagons === 1 ? "" : "s") : "";
-    const control = { mrac: "MRAC", pid: "PID", notch1: "notch 1", notch2: "notch 2", notch3: "notch 3" }[t.control] || t.control;
-    return locos + wagons + " · " + fmt(t.speed, 0) + " km/h · μ " + t.mu + " · " + control;
+    const car = t.car.replace(/_/g, " ");
+    const parts = [t.head + " × " + t.loco.replace(/^locomotive_/, "").toUpperCase()];
+    if (t.loaded) parts.push(t.loaded + " " + car + " loaded" + (t.gross !== null ? " at " + t.gross + " t" : ""));
+    if (t.empty) parts.push(t.empty + " " + car + " empty");
+    if (t.remote) parts.push(t.remote + " DP " + (t.dp === "middle" ? "mid-train" : "at the rear"));
+    const air = { full_service: "penalty", emergency: "emergency", none: "no air brake" }[t.air] + (t.ecp && t.air !== "none" ? " ECP" : "");
+    return parts.join(" + ") + " · " + air + " · " + fmt(t.speed, 0) + " km/h · μ " + t.mu;
   }
-
-  // ---- the train list -------------------------------------------------------------------
 
   function cardOf(index) {
     return $$("#trains > li")[index];
   }
 
   function buildTrainList() {
+    for (const r of state.results) destroyCharts(r && r.li);
+    state.results = [];
     const list = $("#trains");
     clear(list);
     const template = $("#train-template");
     state.trains.forEach((t, i) => {
       const li = template.content.firstElementChild.cloneNode(true);
       li.dataset.trainIndex = String(i);
-      li.dataset.trainId = t.id;
       li.dataset.first = String(i === 0);
       $(".train-title", li).textContent = (i + 1) + ". " + t.name;
       for (const input of $$("[data-key]", li)) {
         const key = input.dataset.key;
-        input.id = t.id + "-" + key;
+        input.id = "t" + t.id + "-" + key;
         input.name = key;
         const label = $('label[data-for="' + key + '"]', li);
         if (label) label.htmlFor = input.id;
@@ -240,14 +341,15 @@
           error.id = input.id + "-err";
           input.setAttribute("aria-describedby", error.id);
         }
-        input.value = String(t[key]);
+        if (input.type === "checkbox") input.checked = Boolean(t[key]);
+        else input.value = t[key] === null ? "" : String(t[key]);
       }
       const gap = $('[data-key="gap"]', li);
       gap.disabled = i === 0;
       if (i === 0) gap.tabIndex = -1;
-      $(".train-error", li).id = t.id + "-error";
-      $(".speed-plot", li).setAttribute("aria-label", "Speed against distance, " + t.name);
-      $(".coupler-plot", li).setAttribute("aria-label", "Coupler-force envelope, " + t.name);
+      syncEnabled(li);
+      for (const key of ["air", "remote"]) $('[data-key="' + key + '"]', li).addEventListener("input", () => syncEnabled(li));
+      $(".train-error", li).id = "t" + t.id + "-error";
       $(".consist-summary", li).textContent = consistSummary(t);
       $("form", li).addEventListener("submit", (e) => {
         e.preventDefault();
@@ -265,6 +367,12 @@
     });
   }
 
+  // ECP needs the air brake; the DP position needs remote units.
+  function syncEnabled(li) {
+    $('[data-key="ecp"]', li).disabled = $('[data-key="air"]', li).value === "none";
+    $('[data-key="dp"]', li).disabled = !(Number($('[data-key="remote"]', li).value) > 0);
+  }
+
   function setFieldError(input, message) {
     const error = input.id ? document.getElementById(input.id + "-err") : null;
     if (message) input.setAttribute("aria-invalid", "true");
@@ -273,32 +381,30 @@
   }
 
   function clearErrors() {
-    for (const input of $$("input, select")) setFieldError(input, "");
+    for (const input of $$("input, select, textarea")) setFieldError(input, "");
     for (const p of $$(".train-error")) p.textContent = "";
   }
 
-  // Reads a card's inputs into its train; false (with the reasons shown) when one is not a number.
   function readTrain(li, t) {
     let ok = true;
     const next = {};
     for (const input of $$("[data-key]", li)) {
       const key = input.dataset.key;
       setFieldError(input, "");
-      if (input.type === "number") {
+      if (input.type === "checkbox") next[key] = input.checked;
+      else if (input.type === "number") {
         if (input.disabled) {
           next[key] = t[key];
           continue;
         }
-        const v = input.value.trim() === "" ? NaN : Number(input.value);
-        if (!Number.isFinite(v)) {
+        const n = numberOf(input, input.dataset.optional === "true");
+        if (!n.ok) {
           setFieldError(input, "enter a number");
           ok = false;
           continue;
         }
-        next[key] = v;
-      } else {
-        next[key] = input.value;
-      }
+        next[key] = n.value;
+      } else next[key] = input.value;
     }
     if (!ok) return false;
     Object.assign(t, next);
@@ -307,107 +413,216 @@
     return true;
   }
 
-  function readLine() {
-    let ok = true;
-    const out = {};
-    for (const [id, key] of [["safety-margin", "margin"], ["line-target", "target"]]) {
-      const input = document.getElementById(id);
-      setFieldError(input, "");
-      const v = input.value.trim() === "" ? NaN : Number(input.value);
-      if (!Number.isFinite(v)) {
-        setFieldError(input, "enter a number");
-        ok = false;
-      }
-      out[key] = v;
-    }
-    return ok ? out : null;
-  }
-
-  // Puts a problem next to the input its `field` names; `index` is the train whose request it
-  // answers, `leaderIndex` the train ahead in a spacing request.
-  function showProblem(problem, index, leaderIndex) {
+  // Puts a problem next to the input its `field` names.
+  function showProblem(problem, index, r) {
     let field = problem.field || "";
     let target = index;
-    if (field.startsWith("follower.")) field = field.slice("follower.".length);
-    else if (field.startsWith("leader.") || field.startsWith("train.")) {
-      if (field.startsWith("leader.")) target = leaderIndex;
-      field = field.slice(field.indexOf(".") + 1);
+    let entries = r && r.entries;
+    if (field.startsWith("follower.") || field.startsWith("train.")) field = field.slice(field.indexOf(".") + 1);
+    else if (field.startsWith("leader.")) {
+      target = index - 1;
+      field = field.slice("leader.".length);
+      entries = state.results[target] && state.results[target].entries;
     }
     let detail = problem.detail || problem.title || "the service refused the request";
     if (problem.field && detail.startsWith(problem.field + ": ")) detail = detail.slice(problem.field.length + 2);
     let input = null;
+    const li = cardOf(target);
+    const m = /^consist\[(\d+)\]\.?(\w*)/.exec(field);
     if (field === "safety_margin_m") input = $("#safety-margin");
-    else if (field === "gap_m" && index === 0) input = $("#line-target");
-    else if (field && target !== null && target !== undefined) {
-      const li = cardOf(target);
-      if (li) {
-        input = $('[data-field="' + field + '"]', li);
-        if (!input) {
-          // The nearest input for a deeper or a list-wide path (e.g. `braking.control.notch`, `consist`).
-          const candidates = $$("[data-field]", li).filter((el) => field.startsWith(el.dataset.field) || el.dataset.field.startsWith(field));
-          input = candidates[0] || null;
-        }
-      }
+    else if (field === "confidence") input = $("#confidence");
+    else if (field.startsWith("track.gradient_permille")) input = $("#grade-profile");
+    else if (field.startsWith("uncertainty.")) input = $('input[data-sd="' + field.split(".")[1] + '"]');
+    else if ((field === "gap_m" || field.startsWith("target.")) && target === 0) input = $("#line-target");
+    else if (li && m && entries && entries[Number(m[1])]) {
+      const key = entries[Number(m[1])].keys[m[2] || "count"] || entries[Number(m[1])].keys.count;
+      input = $('[data-key="' + key + '"]', li);
+    } else if (li && field.startsWith("target.")) input = $('[data-key="gap"]', li);
+    else if (li && field) {
+      input = $('[data-field="' + field + '"]', li);
+      if (!input) input = $$("[data-field]", li).filter((el) => field.startsWith(el.dataset.field) || el.dataset.field.startsWith(field))[0] || null;
     }
     if (input) {
       setFieldError(input, detail);
       return;
     }
-    const li = cardOf(target === null || target === undefined ? index : target);
     if (li) {
       const p = $(".train-error", li);
-      p.textContent = (p.textContent ? p.textContent + " · " : "") + (problem.title ? problem.title + ": " : "") + detail;
+      const text = (problem.title ? problem.title + ": " : "") + detail;
+      if (!p.textContent.includes(text)) p.textContent = (p.textContent ? p.textContent + " · " : "") + text;
     }
   }
 
   // ---- computing ------------------------------------------------------------------------
 
+  function progress(done, total, text) {
+    const bar = $("#refresh-progress");
+    bar.max = Math.max(1, total);
+    bar.value = done;
+    $("#refresh-text").textContent = text;
+  }
+
+  function cancelRefresh() {
+    if (state.run) state.run.abort();
+  }
+
   async function recompute() {
-    const generation = ++state.generation;
+    if (state.run) state.run.abort();
+    const controller = new AbortController();
+    state.run = controller;
+    const signal = controller.signal;
     clearErrors();
     const line = readLine();
     if (!line) {
+      state.run = null;
       document.body.dataset.state = "invalid";
       return;
     }
     document.body.dataset.state = "computing";
+    $("#cancel-refresh").disabled = false;
     const started = performance.now();
     const trains = state.trains.slice();
-    const requests = trains.map(predictRequest);
-    // One call at a time: an uncertain request counts against the service's admission as the
-    // samples it runs, so concurrent ones would be turned away (503) rather than queued.
-    const predictions = await inTurn(requests, (r) => call("POST", "/predict", r));
-    const spacings = await inTurn(trains, (t, i) => {
-      if (!predictions[i].ok || (i > 0 && !predictions[i - 1].ok)) return null;
-      const body = { follower: requests[i], gap_m: i === 0 ? line.target : t.gap, safety_margin_m: line.margin };
-      if (i > 0) body.leader = requests[i - 1];
-      return call("POST", "/spacing", body);
-    });
-    const enforcements = await inTurn(trains, (t, i) => {
-      if (!state.caps.enforcement || !predictions[i].ok) return null;
-      // The nominal train: at a confidence every point of the braking curve is a distribution
-      // of its own, which costs the curve's length in samples; the P95 above is the confident one.
-      const train = Object.assign({}, requests[i]);
-      delete train.uncertainty;
-      return call("POST", "/enforcement", { train, target: { distance_m: i === 0 ? line.target : t.gap, speed_kmh: 0 } });
-    });
-    if (generation !== state.generation) return; // a newer edit started its own round
-    clearErrors();
-    state.results = trains.map((t, i) => ({ train: t, prediction: predictions[i], spacing: spacings[i], enforcement: enforcements[i] }));
-    state.results.forEach((r, i) => renderTrain(i, r, line));
-    renderLine(line);
+    const total = trains.length * 3;
+    let done = 0;
+    for (const r of state.results) destroyCharts(r && r.li);
+    state.results = trains.map((t, i) => ({ train: t, li: cardOf(i), line }));
+    state.results.forEach((r, i) => renderTrain(i));
+    renderLine();
+    let answered = true;
+    for (let i = 0; i < trains.length; i++) {
+      const r = state.results[i];
+      const t = trains[i];
+      const ahead = state.results[i - 1];
+      // Where the front is on the line: behind the rear of the train ahead by the gap.
+      r.front_m = i === 0 ? 0 : ahead.prediction && ahead.prediction.ok ? ahead.front_m - ahead.prediction.data.train_length_m - t.gap : NaN;
+      if (!finite(r.front_m)) {
+        r.unplaced = true;
+        done += 3;
+        renderTrain(i);
+        continue;
+      }
+      Object.assign(r, predictRequest(t, i, r.front_m, line));
+      const step = async (what, key, path, body) => {
+        progress(done, total, "train " + (i + 1) + " of " + trains.length + ": " + what + "…");
+        const answer = await call("POST", path, body, signal);
+        done += 1;
+        if (answer.aborted) return false;
+        r[key] = answer;
+        renderTrain(i);
+        renderLine();
+        return true;
+      };
+      if (!(await step("prediction", "prediction", "/predict", r.req))) { answered = false; break; }
+      if (r.prediction.ok && (i === 0 || (ahead.prediction && ahead.prediction.ok))) {
+        const body = { follower: r.req, gap_m: i === 0 ? line.target : t.gap, safety_margin_m: line.margin, confidence: line.confidence };
+        if (i > 0) body.leader = ahead.req;
+        if (!(await step("spacing", "spacing", "/spacing", body))) { answered = false; break; }
+      } else done += 1;
+      if (r.prediction.ok) {
+        const body = { train: enforcementTrain(r.req), target: { distance_m: i === 0 ? line.target : t.gap, speed_kmh: 0 }, confidence: line.confidence };
+        if (!(await step("enforcement", "enforcement", "/enforcement", body))) { answered = false; break; }
+      } else done += 1;
+    }
+    if (state.run !== controller) return; // a newer refresh has taken over
+    state.run = null;
+    $("#cancel-refresh").disabled = true;
+    const ms = Math.round(performance.now() - started);
+    if (!answered) {
+      state.results.forEach((r, i) => { if (!r.enforcement) { r.cancelled = true; renderTrain(i); } });
+      progress(done, total, "cancelled after " + done + " of " + total + " answers (" + (ms / 1000).toFixed(1) + " s)");
+      document.body.dataset.state = "cancelled";
+      return;
+    }
     state.rounds += 1;
-    $("#service-status").dataset.lastRoundMs = String(Math.round(performance.now() - started));
+    progress(total, total, "refreshed " + trains.length + " trains in " + (ms / 1000).toFixed(1) + " s (" + line.mode + ")");
+    $("#service-status").dataset.lastRoundMs = String(ms);
     document.body.dataset.round = String(state.rounds);
     document.body.dataset.state = "ready";
   }
 
-  function statusOf(r) {
-    if (!r.prediction.ok) return "error";
-    if (r.spacing && r.spacing.ok) return r.spacing.data.status;
-    // No spacing request was made: the train ahead has no prediction to compare with.
-    return r.spacing ? "error" : "unknown";
+  // ---- the verdict ----------------------------------------------------------------------
+
+  const SEVERITY = { clear: 0, caution: 1, warning: 1, violation: 2, enforce: 2 };
+  const COLOUR = ["clear", "caution", "violation"];
+
+  function quantileOf(p, confidence) {
+    const d = p && p.distribution;
+    return d && Array.isArray(d.quantiles) ? d.quantiles.find((q) => Math.abs(q.p - confidence) < 1e-12) || null : null;
   }
+
+  function vehicles(list) {
+    return list && list.length ? " (vehicle " + list.map((v) => v + 1).join(", ") + ")" : "";
+  }
+
+  // Every run behind the card's numbers: whether it stopped and whether a wheel slid.
+  function runsOf(r) {
+    const out = { slides: [], notStopped: [], said: [] };
+    const p = r.prediction && r.prediction.ok ? r.prediction.data : null;
+    if (!p) return out;
+    const note = (slid, stopped, what, list, reason) => {
+      if (slid) out.slides.push(what + " slid" + vehicles(list));
+      if (stopped === false) out.notStopped.push(what + " did not stop" + (reason ? " (" + reason + ")" : ""));
+      out.said.push(what + ": " + (stopped === false ? "did not stop" : "stopped") + ", " + (slid ? "slid" + vehicles(list) : "no slide"));
+    };
+    note(p.wheel_lockup, p.stopped, "nominal run", p.lockup_vehicles, p.not_stopped_reason);
+    const d = p.distribution;
+    if (d) {
+      const n = d.sampling ? d.sampling.simulated : d.samples;
+      const slid = d.lockup_samples || 0;
+      if (slid) out.slides.push(slid + " of " + n + " simulated samples slid" + vehicles(d.lockup_vehicles));
+      if (d.not_stopped_share > 0) out.notStopped.push(fmt(100 * d.not_stopped_share, 1) + " % of the samples did not stop");
+      out.said.push(n + " samples simulated: " + slid + " slid, " + (d.not_stopped_share > 0 ? fmt(100 * d.not_stopped_share, 1) + " % did not stop" : "all stopped"));
+      const q = quantileOf(p, r.line.confidence);
+      if (q && q.wheel_lockup) out.slides.push("the P" + fmt(100 * q.p, 0) + " draw slid");
+    }
+    const s = r.spacing && r.spacing.ok ? r.spacing.data : null;
+    if (s && s.wheel_lockup && !p.wheel_lockup) out.slides.push("a run behind the spacing slid" + vehicles(s.lockup_vehicles));
+    const e = r.enforcement && r.enforcement.ok ? r.enforcement.data : null;
+    if (e) note(e.wheel_lockup, e.stopped, "enforcement's braking run", e.lockup_vehicles, e.not_stopped_reason);
+    return out;
+  }
+
+  // One verdict: the spacing's and the enforcement's, the stricter governing, never clear
+  // beside a slide or a run that did not stop.
+  function verdictOf(r) {
+    if (r.unplaced) return { colour: "unknown", badge: "unknown", text: "not placed: the train ahead has no prediction, so its rear is not known" };
+    if (!r.prediction) return { colour: "pending", badge: r.cancelled ? "cancelled" : "pending", text: r.cancelled ? "refresh cancelled before this train" : "waiting for the service…" };
+    if (!r.prediction.ok) return { colour: "error", badge: "error", text: "no prediction: " + (r.prediction.problem.detail || r.prediction.problem.title) };
+    const s = r.spacing && r.spacing.ok ? r.spacing.data : null;
+    const e = r.enforcement && r.enforcement.ok ? r.enforcement.data : null;
+    const runs = runsOf(r);
+    const caveat = runs.slides.length ? "slide" : runs.notStopped.length ? "no stop" : null;
+    if (!s && !e) {
+      const waiting = !r.cancelled && (r.spacing === undefined || r.enforcement === undefined);
+      return { colour: caveat ? "caution" : "pending", badge: caveat || (waiting ? "pending" : "unknown"), text: waiting ? "prediction in; spacing and enforcement to come…" : "no spacing and no enforcement answer" };
+    }
+    const sevS = s ? SEVERITY[s.status] : -1;
+    const sevE = e ? SEVERITY[e.status] : -1;
+    const governs = sevE > sevS ? "enforcement" : "spacing";
+    const worst = Math.max(sevS, sevE);
+    let text;
+    const against = r.train === state.results[0].train ? "the stop target" : "the rear of the train ahead";
+    if (!s || !e) text = (s ? "spacing " + s.status : "enforcement " + e.status) + "; the other answer is " + (r.cancelled ? "cancelled" : "not in yet");
+    else if (sevS === sevE) text = "spacing (" + s.status + ") and enforcement (" + e.status + ") agree";
+    else if (governs === "enforcement")
+      text = "enforcement governs (" + e.status + " over spacing " + s.status + "): it brakes for " + against + " as a standing target" +
+        (finite(e.reaction_distance_m) ? " after a " + fmt(e.reaction_distance_m, 0) + " m reaction run" : "") +
+        (finite(e.enforcement_distance_m) ? ", so the brake must be requested " + (e.enforcement_distance_m >= 0 ? "within " + fmt(e.enforcement_distance_m, 0) + " m" : fmt(-e.enforcement_distance_m, 0) + " m ago") : "") +
+        ", where the spacing credits the train ahead's own stop (" + fmt(s.leader_credit_m, 0) + " m)";
+    else
+      text = "spacing governs (" + s.status + " over enforcement " + e.status + "): it adds the " + fmt(r.line.margin, 0) + " m safety margin to the stop and needs " +
+        fmt(s.required_spacing_m, 0) + " m of the gap, where enforcement only needs braking to start within " + fmt(e.braking_start_m, 0) + " m";
+    let colour = COLOUR[Math.max(0, worst)];
+    let badge = governs === "enforcement" && e ? e.status : s ? s.status : e.status;
+    if (caveat) {
+      if (worst < 1) colour = "caution";
+      badge = worst < 1 ? caveat : badge + " · " + caveat;
+      text += "; not clear: " + runs.slides.concat(runs.notStopped).join(", ") + ", so the distances are optimistic";
+    }
+    return { colour, badge, text };
+  }
+
+  // ---- one card -------------------------------------------------------------------------
 
   function setValue(dd, text, value, muted) {
     clear(dd);
@@ -416,286 +631,318 @@
       span.className = "muted";
       span.textContent = text;
       dd.appendChild(span);
-    } else {
-      dd.textContent = text;
-    }
+    } else dd.textContent = text;
     if (value === undefined || value === null) delete dd.dataset.value;
     else dd.dataset.value = String(value);
   }
 
-  function renderTrain(index, r, line) {
-    const li = cardOf(index);
+  function sub(dd, text) {
+    const span = document.createElement("span");
+    span.className = "muted sub";
+    span.textContent = text;
+    dd.appendChild(span);
+  }
+
+  function renderTrain(index) {
+    const r = state.results[index];
+    const li = r && r.li;
     if (!li) return;
-    const status = statusOf(r);
-    li.dataset.status = status;
-    $(".badge", li).textContent = status;
-    const notes = [];
-    if (!r.prediction.ok) {
-      showProblem(r.prediction.problem, index, index - 1);
-      for (const sel of [".stop-m", ".stop-s", ".p95-m", ".spacing", ".enforcement", ".coupler-max", ".lockup"]) setValue($(sel, li), "–");
-      for (const sel of [".speed-plot", ".coupler-plot"]) clear($(sel, li));
+    const v = verdictOf(r);
+    li.dataset.status = v.colour;
+    if (finite(r.front_m)) li.dataset.frontM = String(r.front_m);
+    else delete li.dataset.frontM;
+    $(".badge", li).textContent = v.badge;
+    $(".verdict", li).textContent = v.text;
+    const pc = "P" + fmt(100 * r.line.confidence, 0);
+    $(".quantile-label", li).textContent = "Stop, " + pc;
+    const p = r.prediction && r.prediction.ok ? r.prediction.data : null;
+    if (r.prediction && !r.prediction.ok) showProblem(r.prediction.problem, index, r);
+    if (!p) {
+      for (const sel of [".stop-m", ".p95-m", ".spacing", ".enforcement", ".runs", ".air", ".coupler-max"]) setValue($(sel, li), "–");
+      destroyCharts(li);
       return;
     }
-    const p = r.prediction.data;
-    if (p.stopped) setValue($(".stop-m", li), fmt(p.stopping_distance_m, 1) + " m", p.stopping_distance_m);
+    $(".consist-summary", li).textContent = consistSummary(r.train) + " · " + fmt(p.train_length_m, 0) + " m, " + fmt(p.train_mass_t, 0) + " t";
+    if (p.stopped) setValue($(".stop-m", li), fmt(p.stopping_distance_m, 1) + " m in " + fmt(p.stopping_time_s, 1) + " s", p.stopping_distance_m);
     else setValue($(".stop-m", li), "does not stop (" + (p.not_stopped_reason || "cap reached") + "; " + fmt(p.distance_travelled_m, 0) + " m run)", null);
-    setValue($(".stop-s", li), p.stopped ? fmt(p.stopping_time_s, 1) + " s" : "–", p.stopping_time_s);
+    if (p.wheel_lockup) sub($(".stop-m", li), "a wheel slid" + vehicles(p.lockup_vehicles) + ": optimistic");
 
-    const q95 = p.distribution && Array.isArray(p.distribution.quantiles)
-      ? p.distribution.quantiles.find((q) => Math.abs(q.p - 0.95) < 1e-9) : null;
-    if (q95) setValue($(".p95-m", li), q95.stopping_distance_m === null ? "beyond the samples that stop" : fmt(q95.stopping_distance_m, 1) + " m", q95.stopping_distance_m);
-    else if (p.distribution) setValue($(".p95-m", li), "no 0.95 quantile in the answer", null, true);
-    else if (state.caps.uncertaintyKeys) setValue($(".p95-m", li), "no distribution in this answer", null, true);
-    else setValue($(".p95-m", li), "not offered yet (uncertainty)", null, true);
+    const q = quantileOf(p, r.line.confidence);
+    const p95 = $(".p95-m", li);
+    if (q) {
+      setValue(p95, q.stopping_distance_m === null ? "beyond the samples that stop" : fmt(q.stopping_distance_m, 1) + " m", q.stopping_distance_m);
+      if (q.ci95_m) sub(p95, "95 % interval " + fmt(q.ci95_m[0], 0) + "–" + (q.ci95_m[1] === null ? "?" : fmt(q.ci95_m[1], 0)) + " m, " + p.distribution.samples + " samples");
+    } else setValue(p95, "no " + pc + " in the answer", null, true);
 
     const spacingDd = $(".spacing", li);
+    delete spacingDd.dataset.status;
     if (r.spacing && r.spacing.ok) {
       const s = r.spacing.data;
-      const against = index === 0 ? "stop target" : "train ahead";
-      if (s.margin_m === null) setValue(spacingDd, s.status + ": " + s.detail, null);
-      else {
-        setValue(spacingDd, s.status + " · margin " + fmt(s.margin_m, 0) + " m", s.margin_m);
-        const sub = document.createElement("span");
-        sub.className = "muted sub";
-        sub.textContent = "needs " + fmt(s.required_spacing_m, 0) + " m to the " + against;
-        spacingDd.appendChild(sub);
-      }
-      if (s.wheel_lockup) {
-        const slid = document.createElement("small");
-        slid.textContent = "a wheel of this train slid: its distance is optimistic";
-        spacingDd.appendChild(slid);
-      }
+      setValue(spacingDd, s.status + (finite(s.margin_m) ? " · margin " + fmt(s.margin_m, 0) + " m" : ""), s.margin_m);
+      sub(spacingDd, finite(s.required_spacing_m) ? "needs " + fmt(s.required_spacing_m, 0) + " m: stop " + fmt(s.follower_stopping_distance_m, 0) + " + margin − credit " + fmt(s.leader_credit_m, 0) : s.detail);
       spacingDd.dataset.status = s.status;
       spacingDd.title = s.detail;
     } else if (r.spacing) {
       setValue(spacingDd, "not assessed", null);
-      delete spacingDd.dataset.status;
-      showProblem(r.spacing.problem, index, index - 1);
-    } else {
-      setValue(spacingDd, "not assessed: the train ahead has no prediction", null, true);
-      delete spacingDd.dataset.status;
-    }
+      if (!r.spacing.ok) showProblem(r.spacing.problem, index, r);
+    } else setValue(spacingDd, r.cancelled ? "cancelled" : index > 0 && !(state.results[index - 1].prediction || {}).ok ? "not assessed: the train ahead has no prediction" : "…", null, true);
 
-    const enforcementDd = $(".enforcement", li);
+    const enf = $(".enforcement", li);
+    delete enf.dataset.status;
     if (r.enforcement && r.enforcement.ok) {
       const e = r.enforcement.data;
-      // The service never answers `clear` on a run that slid or did not stop; say why here.
-      const caveat = e.wheel_lockup ? " · a wheel slid: the distance is optimistic" : e.stopped === false ? " · a run did not stop" : "";
-      setValue(enforcementDd, (e.status || "") + " (" + (e.basis || "nominal") + ") · brake within " + fmt(e.enforcement_distance_m, 0) + " m, warn within " + fmt(e.warning_distance_m, 0) + " m" + caveat, e.enforcement_distance_m);
-      enforcementDd.dataset.status = e.status;
-      enforcementDd.title = e.detail || "";
+      setValue(enf, e.status + " · enforce at " + fmt(e.enforcement_distance_m, 0) + " m, warn at " + fmt(e.warning_distance_m, 0) + " m", e.enforcement_distance_m);
+      sub(enf, "brake from " + fmt(e.braking_start_m, 0) + " m, " + e.basis + (e.confidence ? " P" + fmt(100 * e.confidence, 0) : "") + ", " + e.simulations + " runs");
+      enf.dataset.status = e.status;
+      enf.dataset.warning = String(e.warning_distance_m);
+      enf.dataset.brakingStart = String(e.braking_start_m);
+      enf.title = e.detail || "";
     } else if (r.enforcement) {
-      setValue(enforcementDd, "not assessed", null);
-      showProblem(r.enforcement.problem, index, index - 1);
-    } else {
-      setValue(enforcementDd, "not offered yet (/enforcement)", null, true);
-    }
+      setValue(enf, "not assessed", null);
+      showProblem(r.enforcement.problem, index, r);
+    } else setValue(enf, r.cancelled ? "cancelled" : "…", null, true);
 
+    const runs = runsOf(r);
+    setValue($(".runs", li), runs.said.join(" · "), null);
+    $(".runs", li).dataset.slides = String(runs.slides.length);
+    const pn = p.pneumatic;
+    setValue($(".air", li), pn ? pn.application.replace("_", " ") + " · to the rear in " + fmt(pn.propagation_to_rear_s, 1) + " s · cylinders up to " + fmt(pn.max_cylinder_kpa, 0) + " kPa" : "none: dynamic brake only", null);
     setValue($(".coupler-max", li), fmt(p.max_coupler_force_kn, 0) + " kN of " + fmt(p.coupler_limit_kn, 0) + (p.coupler_limit_exceeded ? " kN: limit exceeded" : " kN"), p.max_coupler_force_kn);
-    setValue($(".lockup", li), p.wheel_lockup ? "wheel lock-up" : "no lock-up" + (p.adhesion_limit_time_s > 0 ? " (" + fmt(p.adhesion_limit_time_s, 2) + " s at the adhesion limit)" : ""), null);
-
-    const markers = [];
-    if (index === 0) markers.push({ x: line.target, label: "stop target", cls: status });
-    else markers.push({ x: r.train.gap, label: "rear of train ahead", cls: status });
-    if (r.enforcement && r.enforcement.ok) {
-      const e = r.enforcement.data;
-      if (Number.isFinite(e.warning_distance_m)) markers.push({ x: e.warning_distance_m, label: "warning", cls: "caution" });
-      if (Number.isFinite(e.enforcement_distance_m)) markers.push({ x: e.enforcement_distance_m, label: "enforcement", cls: "violation" });
-    }
-    const curve = r.enforcement && r.enforcement.ok && Array.isArray(r.enforcement.data.curve) ? r.enforcement.data.curve : null;
-    drawSpeed($(".speed-plot", li), p, markers, curve);
-    drawCouplers($(".coupler-plot", li), p);
-
-    const histogram = p.distribution && p.distribution.histogram;
-    $(".histogram-figure", li).hidden = !histogram;
-    if (histogram) drawHistogram($(".histogram-plot", li), p.distribution);
-    const cylinders = cylinderSeries(p.trace);
-    $(".cylinder-figure", li).hidden = !cylinders;
-    if (cylinders) drawCylinders($(".cylinder-plot", li), p.trace.time_s, cylinders);
-    if (!p.trace) notes.push("no trace in the answer: no speed curve");
-    $(".notes", li).textContent = notes.join(" · ");
+    drawCharts(index, r, p);
   }
 
-  // ---- plots ----------------------------------------------------------------------------
+  // ---- charts (uPlot) -------------------------------------------------------------------
 
-  function frame(node, xlo, xhi, ylo, yhi, xlabel, ylabel) {
-    clear(node);
-    const [w, h] = node.getAttribute("viewBox").split(" ").slice(2).map(Number);
-    const m = { l: 52, r: 12, t: 12, b: 34 };
-    const sx = (x) => m.l + ((x - xlo) / (xhi - xlo || 1)) * (w - m.l - m.r);
-    const sy = (y) => h - m.b - ((y - ylo) / (yhi - ylo || 1)) * (h - m.t - m.b);
-    for (const x of ticks(xlo, xhi, 6)) {
-      svg("line", { x1: sx(x), x2: sx(x), y1: m.t, y2: h - m.b, class: "grid" }, node);
-      svgText(node, sx(x), h - m.b + 14, String(+x.toFixed(6)), { "text-anchor": "middle" });
+  const INK = "#1d2430";
+  const COLOURS = { accent: "#1f5fa8", target: "#1d2430", warning: "#a86400", enforcement: "#b3261e", curve: "#b3261e", buff: "#4f7fc0", draft: "#d08a2c", limit: "#b3261e" };
+
+  function destroyCharts(li) {
+    if (!li) return;
+    for (const el of $$(".chart", li)) {
+      if (el._u) el._u.destroy();
+      el._u = null;
+      clear(el);
     }
-    for (const y of ticks(ylo, yhi, 5)) {
-      svg("line", { x1: m.l, x2: w - m.r, y1: sy(y), y2: sy(y), class: "grid" }, node);
-      svgText(node, m.l - 5, sy(y) + 4, String(+y.toFixed(6)), { "text-anchor": "end" });
-    }
-    svg("line", { x1: m.l, x2: w - m.r, y1: h - m.b, y2: h - m.b, class: "axis" }, node);
-    svg("line", { x1: m.l, x2: m.l, y1: m.t, y2: h - m.b, class: "axis" }, node);
-    svgText(node, (m.l + w - m.r) / 2, h - 4, xlabel, { "text-anchor": "middle", class: "label-muted" });
-    svgText(node, 12, (m.t + h - m.b) / 2, ylabel, { "text-anchor": "middle", class: "label-muted", transform: "rotate(-90 12 " + (m.t + h - m.b) / 2 + ")" });
-    return { sx, sy, w, h, m };
   }
 
-  function drawSpeed(node, p, markers, curve) {
-    const tr = p.trace;
-    if (!tr || !Array.isArray(tr.distance_m) || tr.distance_m.length === 0) {
-      clear(node);
-      svgText(node, 210, 120, "no trace in the answer", { "text-anchor": "middle", class: "label-muted" });
-      return;
-    }
-    const end = p.stopped ? p.stopping_distance_m : p.distance_travelled_m;
-    // Markers far beyond the stop would squeeze the curve into a corner: they get an arrow.
-    const near = markers.filter((mk) => mk.x >= 0 && mk.x <= 2.5 * end);
-    const xhi = Math.max(end, ...near.map((mk) => mk.x)) * 1.08 || 1;
-    const vmax = Math.max(p.initial_speed_kmh, ...tr.speed_kmh);
-    const f = frame(node, 0, xhi, 0, vmax * 1.1, "distance from the brake request (m)", "speed (km/h)");
-    if (curve && curve.length) {
-      const pts = curve.filter((c) => Number.isFinite(c.braking_start_m) && c.braking_start_m <= xhi).map((c) => f.sx(c.braking_start_m) + "," + f.sy(c.speed_kmh)).join(" ");
-      if (pts) svg("polyline", { points: pts, class: "curve marker violation", fill: "none" }, node);
-    }
-    const pts = tr.distance_m.map((x, i) => f.sx(x) + "," + f.sy(tr.speed_kmh[i])).join(" ");
-    svg("polyline", { points: pts, class: "curve" }, node);
-    if (p.stopped) {
-      svg("circle", { cx: f.sx(end), cy: f.sy(0), r: 3.5, class: "curve", fill: "#1f5fa8" }, node);
-      svgText(node, f.sx(end), f.sy(0) - 8, "stop " + fmt(end, 0) + " m", { "text-anchor": "middle" });
-    }
-    let row = 0;
-    for (const mk of markers) {
-      if (!Number.isFinite(mk.x)) continue;
-      if (mk.x > xhi || mk.x < 0) {
-        svgText(node, f.w - f.m.r - 2, f.m.t + 12 + 13 * row++, mk.label + " " + fmt(mk.x, 0) + " m " + (mk.x < 0 ? "←" : "→"), { "text-anchor": "end", class: mk.cls });
-        continue;
+  function chartSize(el) {
+    return { width: Math.max(200, Math.floor(el.clientWidth || 320) - 2), height: 160 };
+  }
+
+  function message(el, text) {
+    if (el._u) el._u.destroy();
+    el._u = null;
+    clear(el);
+    const p = document.createElement("p");
+    p.className = "muted chart-note";
+    p.textContent = text;
+    el.appendChild(p);
+  }
+
+  // Vertical and horizontal reference lines, drawn inside the plotting area only.
+  function markerHook(marks) {
+    return (u) => {
+      const { ctx, bbox } = u;
+      ctx.save();
+      ctx.beginPath();
+      ctx.rect(bbox.left, bbox.top, bbox.width, bbox.height);
+      ctx.clip();
+      ctx.font = Math.round(11 * devicePixelRatio) + "px system-ui, sans-serif";
+      let row = 0;
+      for (const m of marks) {
+        if (!finite(m.value)) continue;
+        ctx.strokeStyle = m.colour;
+        ctx.fillStyle = m.colour;
+        ctx.lineWidth = 1.5 * devicePixelRatio;
+        ctx.setLineDash(m.dash ? m.dash.map((d) => d * devicePixelRatio) : []);
+        ctx.beginPath();
+        if (m.axis === "y") {
+          const y = u.valToPos(m.value, "y", true);
+          ctx.moveTo(bbox.left, y);
+          ctx.lineTo(bbox.left + bbox.width, y);
+          ctx.stroke();
+          ctx.textAlign = "left";
+          ctx.fillText(m.label, bbox.left + 4 * devicePixelRatio, y - 3 * devicePixelRatio);
+        } else {
+          const x = u.valToPos(m.value, "x", true);
+          ctx.moveTo(x, bbox.top);
+          ctx.lineTo(x, bbox.top + bbox.height);
+          ctx.stroke();
+          const right = x > bbox.left + bbox.width * 0.6;
+          ctx.textAlign = right ? "right" : "left";
+          ctx.fillText(m.label, x + (right ? -4 : 4) * devicePixelRatio, bbox.top + (13 + 13 * row++) * devicePixelRatio);
+        }
       }
-      svg("line", { x1: f.sx(mk.x), x2: f.sx(mk.x), y1: f.m.t, y2: f.h - f.m.b, class: "marker " + mk.cls }, node);
-      svgText(node, f.sx(mk.x) - 3, f.m.t + 12 + 13 * row++, mk.label + " " + fmt(mk.x, 0) + " m", { "text-anchor": "end", class: mk.cls });
-    }
+      ctx.restore();
+    };
   }
 
-  function drawCouplers(node, p) {
+  function plot(el, opts, data) {
+    if (el._u) el._u.destroy();
+    clear(el);
+    const axis = { stroke: INK, grid: { stroke: "#e7e9ee" }, ticks: { stroke: "#c9ced6" } };
+    const o = Object.assign({}, chartSize(el), opts);
+    o.axes = (opts.axes || [{}, {}]).map((a) => Object.assign({}, axis, a));
+    o.legend = Object.assign({ live: true }, opts.legend || {});
+    el._u = new uPlot(o, data, el);
+  }
+
+  function drawCharts(index, r, p) {
+    const li = r.li;
+    const tr = p.trace;
+    // Speed against distance, with the braking curve and the points of /enforcement.
+    const speedEl = $(".speed-chart", li);
+    const target = index === 0 ? r.line.target : r.train.gap;
+    if (tr && tr.distance_m.length) {
+      const e = r.enforcement && r.enforcement.ok ? r.enforcement.data : null;
+      const tables = [[tr.distance_m, tr.speed_kmh]];
+      const curve = e && Array.isArray(e.curve) ? e.curve.filter((c) => finite(c.braking_start_m)).sort((a, b) => a.braking_start_m - b.braking_start_m) : [];
+      if (curve.length) tables.push([curve.map((c) => c.braking_start_m), curve.map((c) => c.speed_kmh)]);
+      const data = tables.length > 1 ? uPlot.join(tables) : tables[0];
+      const marks = [{ value: target, colour: COLOURS.target, label: (index === 0 ? "stop target " : "rear ahead ") + fmt(target, 0) + " m" }];
+      if (e) {
+        marks.push({ value: e.warning_distance_m, colour: COLOURS.warning, dash: [5, 3], label: "warning " + fmt(e.warning_distance_m, 0) + " m" });
+        marks.push({ value: e.enforcement_distance_m, colour: COLOURS.enforcement, dash: [5, 3], label: "enforcement " + fmt(e.enforcement_distance_m, 0) + " m" });
+      }
+      const xs = [0, target, ...tr.distance_m.slice(-1), ...marks.map((m) => m.value)].filter(finite);
+      const lo = Math.min(...xs);
+      const hi = Math.max(...xs);
+      const pad = 0.04 * (hi - lo || 1);
+      const vmax = Math.max(p.initial_speed_kmh, ...tr.speed_kmh, ...curve.map((c) => c.speed_kmh));
+      const series = [{ label: "m" }, { label: "braking now (km/h)", stroke: COLOURS.accent, width: 2, spanGaps: true, points: { show: false } }];
+      if (curve.length) series.push({ label: "braking curve (km/h)", stroke: COLOURS.curve, width: 1.5, dash: [6, 4], spanGaps: true, points: { show: false } });
+      plot(speedEl, {
+        scales: { x: { time: false, range: [lo - pad, hi + pad] }, y: { range: [0, vmax * 1.1] } },
+        axes: [{ label: "distance ahead of the front (m)" }, { label: "km/h", size: 45 }],
+        series,
+        hooks: { draw: [markerHook(marks)] },
+      }, data);
+    } else message(speedEl, "the answer has no trace");
+
+    // Brake-cylinder pressure over time, for vehicles spread along the train.
+    const cylEl = $(".cylinder-chart", li);
+    const cyl = tr && Array.isArray(tr.cylinder_kpa) && tr.cylinder_kpa.length ? tr.cylinder_kpa : null;
+    if (cyl) {
+      const n = cyl[0].length;
+      const braked = [];
+      for (let j = 0; j < n; j++) if (cyl.some((row) => row[j] > 0)) braked.push(j);
+      const picks = [...new Set([0, 0.25, 0.5, 0.75, 1].map((f) => braked[Math.round(f * (braked.length - 1))]))].filter((j) => j !== undefined);
+      const palette = ["#1f5fa8", "#3f8f5a", "#a86400", "#8a3fa8", "#b3261e"];
+      plot(cylEl, {
+        scales: { x: { time: false }, y: { range: [0, Math.max(1, p.pneumatic ? p.pneumatic.max_cylinder_kpa : 0) * 1.08] } },
+        axes: [{ label: "time since the brake request (s)" }, { label: "kPa", size: 45 }],
+        series: [{ label: "s" }, ...picks.map((j, k) => ({ label: "vehicle " + (j + 1) + (j === 0 ? " (front)" : j === n - 1 ? " (rear)" : ""), stroke: palette[k % palette.length], width: 1.5, points: { show: false } }))],
+      }, [tr.time_s, ...picks.map((j) => cyl.map((row) => row[j]))]);
+      cylEl.dataset.vehicles = String(n);
+      $(".cylinder-caption", li).textContent = "Brake-cylinder pressure over time at " + picks.length + " of the " + n + " vehicles, front to rear (locomotives bailed off read 0)";
+    } else {
+      message(cylEl, r.train.air === "none" ? "no air brake applied: this train brakes on its dynamic brake" : "the answer has no cylinder pressures");
+      delete cylEl.dataset.vehicles;
+    }
+
+    // Coupler envelope: buff down, draft up, the limit either side.
+    const coupEl = $(".coupler-chart", li);
     const env = Array.isArray(p.coupler_envelope) ? p.coupler_envelope : [];
-    if (env.length === 0) {
-      clear(node);
-      svgText(node, 210, 120, "a single vehicle: no couplers", { "text-anchor": "middle", class: "label-muted" });
-      return;
-    }
-    const draft = Math.max(1, ...env.map((c) => c.max_draft_kn));
-    const buff = Math.max(1, ...env.map((c) => c.max_buff_kn));
-    const f = frame(node, 0.5, env.length + 0.5, -buff * 1.1, draft * 1.1, "coupler, front to rear", "force (kN)");
-    const width = Math.max(1, (f.sx(1.5) - f.sx(0.5)) * 0.35);
-    for (const c of env) {
-      const x = f.sx(c.coupler);
-      svg("rect", { x: x - width, y: f.sy(0), width, height: Math.max(0, f.sy(-c.max_buff_kn) - f.sy(0)), class: "buff bar" }, node)
-        .appendChild(document.createElementNS(SVG_NS, "title")).textContent = "coupler " + c.coupler + ": buff " + fmt(c.max_buff_kn, 1) + " kN";
-      svg("rect", { x, y: f.sy(c.max_draft_kn), width, height: Math.max(0, f.sy(0) - f.sy(c.max_draft_kn)), class: "draft bar" }, node)
-        .appendChild(document.createElementNS(SVG_NS, "title")).textContent = "coupler " + c.coupler + ": draft " + fmt(c.max_draft_kn, 1) + " kN";
-    }
-    svg("line", { x1: f.m.l, x2: f.w - f.m.r, y1: f.sy(0), y2: f.sy(0), class: "axis" }, node);
+    if (env.length) {
+      const bars = uPlot.paths.bars({ size: [0.8, 24] });
+      const top = Math.max(p.coupler_limit_kn, ...env.map((c) => Math.max(c.max_buff_kn, c.max_draft_kn))) * 1.1;
+      plot(coupEl, {
+        scales: { x: { time: false, range: [0.5, env.length + 0.5] }, y: { range: [-top, top] } },
+        axes: [{ label: "coupler, front to rear" }, { label: "kN", size: 50 }],
+        series: [{ label: "coupler" }, { label: "buff (kN, down)", fill: COLOURS.buff, stroke: COLOURS.buff, paths: bars, points: { show: false } },
+          { label: "draft (kN, up)", fill: COLOURS.draft, stroke: COLOURS.draft, paths: bars, points: { show: false } }],
+        hooks: { draw: [markerHook([{ axis: "y", value: p.coupler_limit_kn, colour: COLOURS.limit, dash: [4, 3], label: "limit " + fmt(p.coupler_limit_kn, 0) + " kN" },
+          { axis: "y", value: -p.coupler_limit_kn, colour: COLOURS.limit, dash: [4, 3], label: "" }])] },
+      }, [env.map((c) => c.coupler), env.map((c) => -c.max_buff_kn), env.map((c) => c.max_draft_kn)]);
+    } else message(coupEl, "a single vehicle: no couplers");
+
+    // The samples' histogram, with the nominal and the quantile the verdict uses.
+    const histEl = $(".histogram-chart", li);
+    const d = p.distribution;
+    const h = d && d.histogram;
+    if (h && h.counts && h.counts.length) {
+      const mids = h.counts.map((_, i) => (h.edges_m[i] + h.edges_m[i + 1]) / 2);
+      const q = quantileOf(p, r.line.confidence);
+      const width = h.edges_m[h.edges_m.length - 1] - h.edges_m[0];
+      const lo = Math.min(h.edges_m[0], finite(d.nominal_m) ? d.nominal_m : Infinity);
+      const hi = Math.max(h.edges_m[h.edges_m.length - 1], finite(d.nominal_m) ? d.nominal_m : -Infinity);
+      plot(histEl, {
+        scales: { x: { time: false, range: [lo - 0.03 * (width || 1), hi + 0.03 * (width || 1)] }, y: { range: [0, Math.max(1, ...h.counts) * 1.25] } },
+        axes: [{ label: "stopping distance (m)" }, { label: "samples", size: 40 }],
+        series: [{ label: "m" }, { label: "samples", fill: "rgba(79,127,192,0.55)", stroke: COLOURS.buff, paths: uPlot.paths.bars({ size: [1, Infinity], gap: 1 }), points: { show: false } }],
+        hooks: { draw: [markerHook([{ value: d.nominal_m, colour: COLOURS.accent, label: "nominal " + fmt(d.nominal_m, 0) + " m" },
+          { value: q ? q.stopping_distance_m : null, colour: COLOURS.enforcement, dash: [5, 3], label: "P" + fmt(100 * r.line.confidence, 0) + " " + fmt(q && q.stopping_distance_m, 0) + " m" }])] },
+      }, [mids, h.counts]);
+    } else message(histEl, d ? "no sample stopped: no histogram" : "the answer has no samples");
   }
 
-  function drawHistogram(node, d) {
-    const edges = d.histogram.edges_m || [];
-    const counts = d.histogram.counts || [];
-    if (edges.length < 2 || counts.length === 0) {
-      clear(node);
-      return;
-    }
-    const top = Math.max(1, ...counts);
-    const f = frame(node, edges[0], edges[edges.length - 1], 0, top * 1.15, "stop location (m)", "samples");
-    counts.forEach((c, i) => {
-      svg("rect", { x: f.sx(edges[i]), y: f.sy(c), width: Math.max(0.5, f.sx(edges[i + 1]) - f.sx(edges[i]) - 1), height: f.sy(0) - f.sy(c), class: "buff" }, node);
-    });
-    let row = 0;
-    for (const q of d.quantiles || []) {
-      if (q.stopping_distance_m === null || !Number.isFinite(q.stopping_distance_m)) continue;
-      const x = f.sx(q.stopping_distance_m);
-      svg("line", { x1: x, x2: x, y1: f.m.t, y2: f.h - f.m.b, class: "marker caution" }, node);
-      svgText(node, x + 3, f.m.t + 12 + 13 * row++, "P" + Math.round(q.p * 100) + " " + fmt(q.stopping_distance_m, 0) + " m", { class: "caution" });
-    }
-  }
+  window.addEventListener("resize", () => {
+    for (const el of $$(".chart")) if (el._u) el._u.setSize(chartSize(el));
+  });
 
-  // The air brake's per-vehicle cylinder pressures, whatever the trace calls them: the first
-  // series whose name mentions a cylinder and holds one row of numbers per sample.
-  function cylinderSeries(tr) {
-    if (!tr) return null;
-    for (const [k, v] of Object.entries(tr)) {
-      if (/cylinder/i.test(k) && Array.isArray(v) && v.length > 0 && Array.isArray(v[0]) && v[0].length > 0) return { name: k, rows: v };
-    }
-    return null;
-  }
+  // ---- the line, to scale ---------------------------------------------------------------
 
-  function drawCylinders(node, time_s, series) {
-    const rows = series.rows;
-    const vehicles = rows[0].length;
-    const tmax = Array.isArray(time_s) && time_s.length === rows.length ? time_s[time_s.length - 1] : rows.length - 1;
-    const times = Array.isArray(time_s) && time_s.length === rows.length ? time_s : rows.map((_, i) => i);
-    const pmax = Math.max(1, ...rows.map((r) => Math.max(...r)));
-    const f = frame(node, 0, tmax || 1, 0.5, vehicles + 0.5, "time (s)", "vehicle, front at the bottom");
-    const dx = Math.max(1, (f.sx(tmax) - f.sx(0)) / rows.length + 0.5);
-    const dy = Math.max(1, f.sy(0.5) - f.sy(1.5));
-    rows.forEach((r, i) => {
-      r.forEach((pk, j) => {
-        const level = Math.max(0, Math.min(1, pk / pmax));
-        svg("rect", { x: f.sx(times[i]), y: f.sy(j + 1.5), width: dx, height: dy, fill: "rgb(" + Math.round(255 - 180 * level) + "," + Math.round(255 - 200 * level) + "," + Math.round(255 - 90 * level) + ")" }, node);
-      });
-    });
-    svgText(node, f.w - f.m.r, f.m.t - 2, series.name + ": white 0, dark " + fmt(pmax, 0), { "text-anchor": "end", class: "label-muted" });
-  }
-
-  // The line at the brake request: the first train's front at 0, each follower behind the
-  // rear of the train ahead by its gap. Train lengths count once the service reports them.
-  function renderLine(line) {
+  function renderLine() {
     const node = $("#line-plot");
     clear(node);
-    const fronts = [];
-    state.results.forEach((r, i) => {
-      if (i === 0) fronts.push(0);
-      else {
-        const ahead = state.results[i - 1];
-        const length = ahead.prediction.ok && Number.isFinite(ahead.prediction.data.train_length_m) ? ahead.prediction.data.train_length_m : 0;
-        fronts.push(fronts[i - 1] - length - r.train.gap);
-      }
+    const results = state.results.filter((r) => finite(r.front_m));
+    const line = state.results.length ? state.results[0].line : null;
+    if (!line) return;
+    const shapes = results.map((r) => {
+      const p = r.prediction && r.prediction.ok ? r.prediction.data : null;
+      const e = r.enforcement && r.enforcement.ok ? r.enforcement.data : null;
+      const q = p ? quantileOf(p, line.confidence) : null;
+      return {
+        r, p,
+        front: r.front_m,
+        rear: p ? r.front_m - p.train_length_m : r.front_m,
+        stop: p ? r.front_m + (p.stopped ? p.stopping_distance_m : p.distance_travelled_m) : null,
+        far: q && finite(q.stopping_distance_m) ? r.front_m + q.stopping_distance_m : null,
+        enforce: e && finite(e.enforcement_distance_m) ? r.front_m + e.enforcement_distance_m : null,
+        verdict: verdictOf(r),
+      };
     });
-    const reach = state.results.map((r, i) => fronts[i] + (r.prediction.ok ? (r.prediction.data.stopping_distance_m || r.prediction.data.distance_travelled_m) : 0));
-    const lo = Math.min(...fronts, 0);
-    const hi = Math.max(line.target, ...reach);
+    const xs = [0, line.target, ...shapes.flatMap((s) => [s.front, s.rear, s.stop, s.far, s.enforce])].filter(finite);
+    const lo = Math.min(...xs);
+    const hi = Math.max(...xs);
     const span = hi - lo || 1;
-    const x0 = lo - span * 0.04;
-    const x1 = hi + span * 0.04;
+    const x0 = lo - span * 0.03;
+    const x1 = hi + span * 0.03;
     const w = 1000;
     const sx = (x) => 20 + ((x - x0) / (x1 - x0)) * (w - 40);
-    svg("line", { x1: sx(x0), x2: sx(x1), y1: 120, y2: 120, class: "axis" }, node);
+    const axisY = 165;
+    svg("line", { x1: sx(x0), x2: sx(x1), y1: axisY, y2: axisY, class: "axis" }, node);
     for (const x of ticks(x0, x1, 10)) {
-      svg("line", { x1: sx(x), x2: sx(x), y1: 117, y2: 123, class: "axis" }, node);
-      svgText(node, sx(x), 137, String(+x.toFixed(3)) + " m", { "text-anchor": "middle", class: "label-muted" });
+      svg("line", { x1: sx(x), x2: sx(x), y1: axisY - 3, y2: axisY + 3, class: "axis" }, node);
+      svgText(node, sx(x), axisY + 16, String(+x.toFixed(3)) + " m", { "text-anchor": "middle", class: "label-muted" });
     }
-    svg("line", { x1: sx(line.target), x2: sx(line.target), y1: 8, y2: 120, class: "marker violation" }, node);
-    svgText(node, sx(line.target) - 4, 16, "stop target", { "text-anchor": "end", class: "violation" });
-    state.results.forEach((r, i) => {
-      const cls = statusOf(r);
-      const y = 30 + (i % 3) * 28;
-      const x = sx(fronts[i]);
-      svg("rect", { x, y: y - 4, width: Math.max(1, sx(reach[i]) - x), height: 8, class: cls, opacity: 0.35 }, node);
-      svg("polygon", { points: (x - 7) + "," + (y - 7) + " " + (x + 3) + "," + y + " " + (x - 7) + "," + (y + 7), class: cls }, node);
-      svg("line", { x1: x, x2: x, y1: y + 7, y2: 120, class: "grid" }, node);
-      svgText(node, x + 6, y - 8, (i + 1) + ". " + r.train.name + " · " + cls, { class: cls });
+    // The grade, as a thin profile under the trains: up is uphill.
+    if (line.grade.length) {
+      const gmax = Math.max(1, ...line.grade.map((g) => Math.abs(g[1])));
+      const gy = (g) => 150 - (g / gmax) * 8;
+      const pts = [[x0, line.grade[0][1]], ...line.grade.filter((g) => g[0] > x0 && g[0] < x1), [x1, line.grade[line.grade.length - 1][1]]];
+      svg("polyline", { points: pts.map(([x, g]) => sx(Math.max(x0, Math.min(x1, x))) + "," + gy(g)).join(" "), class: "grade" }, node);
+      svgText(node, sx(x0) + 2, 140, "grade ‰ (±" + fmt(gmax, 1) + ")", { class: "label-muted" });
+    }
+    svg("line", { x1: sx(line.target), x2: sx(line.target), y1: 6, y2: axisY, class: "marker violation" }, node);
+    svgText(node, sx(line.target) - 4, 14, "stop target", { "text-anchor": "end", class: "violation" });
+    shapes.forEach((s, i) => {
+      const cls = s.verdict.colour;
+      const y = 32 + (i % 4) * 27;
+      const g = svg("g", { class: "train-shape", "data-train": i }, node);
+      if (finite(s.stop)) svg("rect", { x: sx(s.front), y: y - 4, width: Math.max(1, sx(s.stop) - sx(s.front)), height: 8, class: cls + " envelope" }, g);
+      if (finite(s.far) && s.far > s.stop) svg("rect", { x: sx(s.stop), y: y - 4, width: Math.max(1, sx(s.far) - sx(s.stop)), height: 8, class: cls + " envelope far" }, g);
+      svg("rect", { x: sx(s.rear), y: y - 6, width: Math.max(2, sx(s.front) - sx(s.rear)), height: 12, class: "body" }, g);
+      svg("polygon", { points: sx(s.front) + "," + (y - 7) + " " + (sx(s.front) + 8) + "," + y + " " + sx(s.front) + "," + (y + 7), class: cls }, g);
+      if (finite(s.enforce)) svg("line", { x1: sx(s.enforce), x2: sx(s.enforce), y1: y - 10, y2: y + 10, class: "enforce-tick " + cls }, g);
+      svgText(g, sx(s.rear), y - 9, (i + 1) + ". " + s.r.train.name + (s.p ? " · " + fmt(s.p.train_length_m, 0) + " m" : "") + " · " + s.verdict.badge, { class: cls });
     });
   }
 
   // ---- start ----------------------------------------------------------------------------
 
-  function capabilityNote() {
-    const missing = [];
-    if (!state.caps.uncertaintyKeys) missing.push("the P95 stopping distance and the stop-location histogram (an `uncertainty` set on /predict)");
-    if (!state.caps.enforcement) missing.push("warning and enforcement points toward a target (POST /enforcement)");
-    missing.push("brake-cylinder pressures along the train (the air brake's trace), whenever an answer carries them");
-    $("#capabilities").textContent = "Shown as soon as the service provides them, with no change to this page: " + missing.join("; ") + ". This service does not provide them yet.";
-  }
-
   function loadDemo() {
-    state.trains = DEMO_LINE.map((t) => Object.assign({ id: "t" + state.nextId++ }, t));
+    state.trains = DEMO_LINE.map((t) => Object.assign({ id: state.nextId++ }, t));
     buildTrainList();
   }
 
@@ -706,23 +953,37 @@
       $$("#trains > li").forEach((li, i) => { ok = readTrain(li, state.trains[i]) && ok; });
       if (ok) recompute();
     });
+    // Enter in the grade profile is a new row; ctrl+Enter recomputes.
+    $("#grade-profile").addEventListener("keydown", (e) => {
+      if (e.key === "Enter" && (e.ctrlKey || e.metaKey)) $("#line-form").requestSubmit();
+    });
+    $("#cancel-refresh").addEventListener("click", cancelRefresh);
     $("#add-train").addEventListener("click", () => {
       const last = state.trains[state.trains.length - 1];
-      const t = Object.assign({}, last || DEMO_LINE[0], { id: "t" + state.nextId, name: "New train " + state.nextId, gap: 1000 });
+      const t = Object.assign({}, last || DEMO_LINE[0], { id: state.nextId, name: "New train " + state.nextId, gap: 1000 });
       state.nextId += 1;
       state.trains.push(t);
       buildTrainList();
-      const card = cardOf(state.trains.length - 1);
-      $("input", card).focus();
+      $("input", cardOf(state.trains.length - 1)).focus();
       recompute();
     });
     $("#reset-demo").addEventListener("click", () => {
       loadDemo();
       recompute();
     });
+    $("#refresh-mode-note").textContent =
+      "Quick asks for " + QUICK.samples + " samples per train (uncertainty.samples; the service screens them by its surrogate) and a trace every " + QUICK.trace_interval_s +
+      " s (output.trace_interval_s); thorough leaves both to the service. Both leave the runs behind the distances at the service's distance_fidelity, return every sample " +
+      "(return_samples) so that /spacing reuses the predictions from the cache, and send the same train, seed and confidence to /predict, /spacing and /enforcement.";
+    const [doc] = await Promise.all([call("GET", "/openapi.json"), serviceStatus()]);
+    if (!doc.ok) {
+      $("#refresh-text").textContent = "the service's OpenAPI document could not be read: " + (doc.problem.detail || doc.problem.title);
+      return;
+    }
+    state.doc = doc.data;
+    applyBounds(doc.data);
+    applyPresets(doc.data);
     loadDemo();
-    await Promise.all([detectCapabilities(), serviceStatus()]);
-    capabilityNote();
     await recompute();
   }
 
