@@ -253,6 +253,7 @@ return {
       card_status: li.dataset.status, badge: li.querySelector('.badge').textContent, verdict: li.querySelector('.verdict').textContent,
       speed: chart('speed-chart'), cylinder: chart('cylinder-chart'), coupler: chart('coupler-chart'), histogram: chart('histogram-chart'),
       cylinder_vehicles: li.querySelector('.cylinder-chart').dataset.vehicles || null,
+      timing_ms: JSON.parse(li.querySelector('.timing').dataset.ms || '{}'),
     };
   }),
   line_labels: Array.from(document.querySelectorAll('#line-plot text')).map(t => t.textContent),
@@ -450,6 +451,13 @@ async fn check_against_api(app: &TestApp, page: &Value) -> Vec<Value> {
     predictions
 }
 
+/// Each card's answer times (ms), as the page measured them.
+fn print_timings(page: &Value) {
+    for (i, t) in page["trains"].as_array().into_iter().flatten().enumerate() {
+        println!("  train {}: {}", i + 1, t["timing_ms"]);
+    }
+}
+
 /// Selects `value` in the `<select>` at `css`, by clicking its option.
 async fn select(session: &Session, css: &str, value: &str) {
     session.click(&format!("{css} option[value=\"{value}\"]")).await;
@@ -499,6 +507,7 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     assert!(trains.len() >= 3, "the demo line has several trains: {page}");
     assert_eq!(page["foreign"], json!([]), "nothing loaded from elsewhere");
     println!("first round of the demo line, as the page timed it: {} ms", page["round_ms"]);
+    print_timings(&page);
     let predictions = check_against_api(&app, &page).await;
     // A sliding train shows its slide (the demo has one), and no card is clear beside a slide.
     assert!(predictions.iter().any(|p| p["wheel_lockup"] == true), "the demo line has a train that slides");
@@ -566,6 +575,7 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     );
     assert_eq!(number(&first["inputs"]["speed"]), 75.0);
     println!("round after typing the 3 + 100-car train, as the page timed it: {} ms", page["round_ms"]);
+    print_timings(&page);
     let predictions = check_against_api(&app, &page).await;
     assert_eq!(predictions[0]["coupler_envelope"].as_array().map(Vec::len), Some(102), "3 + 100 vehicles");
     assert!(predictions[0]["pneumatic"]["max_cylinder_kpa"].as_f64().is_some_and(|k| k > 0.0));
@@ -665,6 +675,7 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         wait_round_after(&session, "the longer train's round", round).await;
         let page = session.js(READ_PAGE).await;
         println!("round after typing 3 + {wagons} cars, as the page timed it: {} ms", page["round_ms"]);
+        print_timings(&page);
         assert!(page["trains"][0]["stop_value"].is_string(), "{}", page["trains"][0]);
     }
 

@@ -21,7 +21,7 @@
   // leaves both to the service.
   const QUICK = { samples: 100, trace_interval_s: 1 };
 
-  const state = { doc: null, trains: [], nextId: 1, run: null, rounds: 0, results: [], presets: { locomotive: [], car: [] } };
+  const state = { doc: null, trains: [], nextId: 1, run: null, rounds: 0, results: [], presets: { locomotive: [], car: [] }, enforcements: new Map() };
 
   const $ = (sel, root) => (root || document).querySelector(sel);
   const $$ = (sel, root) => Array.from((root || document).querySelectorAll(sel));
@@ -489,6 +489,7 @@
     state.results.forEach((r, i) => renderTrain(i));
     renderLine();
     let answered = true;
+    const enforcements = new Map();
     for (let i = 0; i < trains.length; i++) {
       const r = state.results[i];
       const t = trains[i];
@@ -504,10 +505,17 @@
       Object.assign(r, predictRequest(t, i, r.front_m, line));
       const step = async (what, key, path, body) => {
         progress(done, total, "train " + (i + 1) + " of " + trains.length + ": " + what + "…");
-        const answer = await call("POST", path, body, signal);
+        const t0 = performance.now();
+        // The service caches /predict and /spacing but not /enforcement; the same question
+        // gets the same answer, so an unchanged train's enforcement is kept from the last round.
+        const memoKey = path === "/enforcement" ? token() + " " + JSON.stringify(body) : null;
+        const kept = memoKey ? state.enforcements.get(memoKey) : undefined;
+        const answer = kept || (await call("POST", path, body, signal));
+        if (memoKey && answer.ok) enforcements.set(memoKey, answer);
         done += 1;
         if (answer.aborted) return false;
         r[key] = answer;
+        r.timing = Object.assign(r.timing || {}, { [key]: Math.round(performance.now() - t0) });
         renderTrain(i);
         renderLine();
         return true;
@@ -525,6 +533,9 @@
     }
     if (state.run !== controller) return; // a newer refresh has taken over
     state.run = null;
+    for (const [k, v] of enforcements) state.enforcements.set(k, v);
+    // Kept: this round's answers and the previous round's, nothing older.
+    if (answered) state.enforcements = enforcements;
     $("#cancel-refresh").disabled = true;
     const ms = Math.round(performance.now() - started);
     if (!answered) {
@@ -708,6 +719,9 @@
     const pn = p.pneumatic;
     setValue($(".air", li), pn ? pn.application.replace("_", " ") + " · to the rear in " + fmt(pn.propagation_to_rear_s, 1) + " s · cylinders up to " + fmt(pn.max_cylinder_kpa, 0) + " kPa" : "none: dynamic brake only", null);
     setValue($(".coupler-max", li), fmt(p.max_coupler_force_kn, 0) + " kN of " + fmt(p.coupler_limit_kn, 0) + (p.coupler_limit_exceeded ? " kN: limit exceeded" : " kN"), p.max_coupler_force_kn);
+    const timing = $(".timing", li);
+    timing.textContent = r.timing ? "answered in " + Object.entries(r.timing).map(([k, ms]) => k + " " + (ms / 1000).toFixed(1) + " s").join(", ") : "";
+    timing.dataset.ms = JSON.stringify(r.timing || {});
     drawCharts(index, r, p);
   }
 
