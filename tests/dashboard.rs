@@ -271,26 +271,52 @@ fn number(v: &Value) -> f64 {
 
 /// The PredictRequest the page should send for card `index` with its front at `front_m` on
 /// the line, rebuilt here from what the dispatcher typed (the card's inputs and the line
-/// settings), not from the page's code. Distributed power is rebuilt at the rear only (the demo's).
+/// settings), not from the page's code.
 fn request_of(t: &Value, index: usize, front_m: f64, line: &Value) -> Value {
     let i = &t["inputs"];
     let n = |k: &str| number(&i[k]);
     let count = |k: &str| n(k) as u64;
     let car = i["car"].as_str().expect("car type");
     let mut consist = vec![json!({"preset": i["loco"], "count": count("head")})];
+    // Loaded cars, then empties; remote units after half the cars (rounded up) or at the rear.
+    let mut blocks = Vec::new();
     if count("loaded") > 0 {
-        let mut e = json!({"preset": format!("{car}_loaded"), "count": count("loaded")});
+        let mut e = json!({"preset": format!("{car}_loaded")});
         if i["gross"] != "" {
             e["gross_t"] = json!(n("gross"));
         }
-        consist.push(e);
+        blocks.push((e, count("loaded")));
     }
     if count("empty") > 0 {
-        consist.push(json!({"preset": format!("{car}_empty"), "count": count("empty")}));
+        blocks.push((json!({"preset": format!("{car}_empty")}), count("empty")));
     }
-    if count("remote") > 0 {
-        assert_eq!(i["dp"], "rear", "this test rebuilds distributed power at the rear only");
-        consist.push(json!({"preset": i["loco"], "count": count("remote")}));
+    let with_count = |e: &Value, c: u64| {
+        let mut e = e.clone();
+        e["count"] = json!(c);
+        e
+    };
+    let remote = json!({"preset": i["loco"], "count": count("remote")});
+    let cars = count("loaded") + count("empty");
+    if count("remote") > 0 && i["dp"] == "middle" && cars > 1 {
+        let mut before = cars.div_ceil(2);
+        let mut after = Vec::new();
+        for (e, c) in &blocks {
+            let here = (*c).min(before);
+            if here > 0 {
+                consist.push(with_count(e, here));
+            }
+            if c - here > 0 {
+                after.push(with_count(e, c - here));
+            }
+            before -= here;
+        }
+        consist.push(remote);
+        consist.extend(after);
+    } else {
+        consist.extend(blocks.iter().map(|(e, c)| with_count(e, *c)));
+        if count("remote") > 0 {
+            consist.push(remote);
+        }
     }
     let mut braking = json!({});
     if i["air"] != "none" {
@@ -404,6 +430,13 @@ async fn check_against_api(app: &TestApp, page: &Value) -> Vec<Value> {
             "train {i}: enforcement point"
         );
         assert_eq!(number(&t["warning_value"]), number(&e.body["warning_distance_m"]), "train {i}: warning point");
+        if e.body["curve"].as_array().is_some_and(|c| !c.is_empty()) {
+            assert_eq!(
+                t["speed"]["series"], 3,
+                "train {i}: x, the train braking now and the braking curve: {}",
+                t["speed"]
+            );
+        }
 
         // One verdict: the stricter of the two, and never clear beside a slide.
         let (sev_s, sev_e) = (severity(&s.body["status"]), severity(&e.body["status"]));

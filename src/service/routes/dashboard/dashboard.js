@@ -12,7 +12,7 @@
   // The demo line, front first. Gaps are from each train's front to the rear of the train ahead.
   const DEMO_LINE = [
     { name: "Q 101 grain", loco: "locomotive_es44ac", head: 3, remote: 0, dp: "middle", car: "covered_hopper", gross: null, loaded: 100, empty: 0, air: "full_service", ecp: false, dynamic: "off", speed: 80, mu: 0.2, gap: 0 },
-    { name: "M 210 mixed", loco: "locomotive_et44ac", head: 2, remote: 1, dp: "rear", car: "tank_car", gross: 110, loaded: 60, empty: 20, air: "full_service", ecp: false, dynamic: "off", speed: 70, mu: 0.25, gap: 1500 },
+    { name: "M 210 mixed", loco: "locomotive_et44ac", head: 2, remote: 1, dp: "middle", car: "tank_car", gross: 110, loaded: 60, empty: 20, air: "full_service", ecp: false, dynamic: "off", speed: 70, mu: 0.25, gap: 1500 },
     { name: "L 77 local", loco: "locomotive_sd90mac", head: 1, remote: 0, dp: "middle", car: "wagon", gross: null, loaded: 3, empty: 0, air: "none", ecp: false, dynamic: "notch3", speed: 90, mu: 0.2, gap: 900 },
     { name: "E 102 empties", loco: "locomotive_sd40_2", head: 2, remote: 0, dp: "middle", car: "gondola", gross: null, loaded: 0, empty: 50, air: "emergency", ecp: true, dynamic: "off", speed: 60, mu: 0.3, gap: 800 },
   ];
@@ -985,6 +985,7 @@
       loadDemo();
       recompute();
     });
+    $('#refresh-mode option[value="quick"]').textContent = "quick: " + QUICK.samples + " samples, " + QUICK.trace_interval_s + " s trace";
     $("#refresh-mode-note").textContent =
       "Quick asks for " + QUICK.samples + " samples per train (uncertainty.samples; the service screens them by its surrogate) and a trace every " + QUICK.trace_interval_s +
       " s (output.trace_interval_s); thorough leaves both to the service. Both leave the runs behind the distances at the service's distance_fidelity, return every sample " +
