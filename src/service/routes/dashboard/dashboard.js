@@ -515,7 +515,7 @@
         done += 1;
         if (answer.aborted) return false;
         r[key] = answer;
-        r.timing = Object.assign(r.timing || {}, { [key]: Math.round(performance.now() - t0) });
+        r.timing = Object.assign(r.timing || {}, { [key]: kept ? "kept" : Math.round(performance.now() - t0) });
         renderTrain(i);
         renderLine();
         return true;
@@ -720,7 +720,7 @@
     setValue($(".air", li), pn ? pn.application.replace("_", " ") + " · to the rear in " + fmt(pn.propagation_to_rear_s, 1) + " s · cylinders up to " + fmt(pn.max_cylinder_kpa, 0) + " kPa" : "none: dynamic brake only", null);
     setValue($(".coupler-max", li), fmt(p.max_coupler_force_kn, 0) + " kN of " + fmt(p.coupler_limit_kn, 0) + (p.coupler_limit_exceeded ? " kN: limit exceeded" : " kN"), p.max_coupler_force_kn);
     const timing = $(".timing", li);
-    timing.textContent = r.timing ? "answered in " + Object.entries(r.timing).map(([k, ms]) => k + " " + (ms / 1000).toFixed(1) + " s").join(", ") : "";
+    timing.textContent = r.timing ? "answered in " + Object.entries(r.timing).map(([k, ms]) => k + (ms === "kept" ? " kept from the last round" : " " + (ms / 1000).toFixed(1) + " s")).join(", ") : "";
     timing.dataset.ms = JSON.stringify(r.timing || {});
     drawCharts(index, r, p);
   }
