@@ -987,9 +987,10 @@
     });
     $('#refresh-mode option[value="quick"]').textContent = "quick: " + QUICK.samples + " samples, " + QUICK.trace_interval_s + " s trace";
     $("#refresh-mode-note").textContent =
-      "Quick asks for " + QUICK.samples + " samples per train (uncertainty.samples; the service screens them by its surrogate) and a trace every " + QUICK.trace_interval_s +
-      " s (output.trace_interval_s); thorough leaves both to the service. Both leave the runs behind the distances at the service's distance_fidelity, return every sample " +
-      "(return_samples) so that /spacing reuses the predictions from the cache, and send the same train, seed and confidence to /predict, /spacing and /enforcement.";
+      "Quick asks for " + QUICK.samples + " samples per train (uncertainty.samples) and a trace every " + QUICK.trace_interval_s +
+      " s (output.trace_interval_s); thorough leaves both to the service. Both ask for every sample (return_samples: /spacing needs them, " +
+      "and so answers from the cache), leave the sampled runs at the service's distance_fidelity, and send the same train, seed and " +
+      "confidence to /predict, /spacing and /enforcement.";
     const [doc] = await Promise.all([call("GET", "/openapi.json"), serviceStatus()]);
     if (!doc.ok) {
       $("#refresh-text").textContent = "the service's OpenAPI document could not be read: " + (doc.problem.detail || doc.problem.title);
