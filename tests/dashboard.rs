@@ -257,6 +257,8 @@ return {
     };
   }),
   line_labels: Array.from(document.querySelectorAll('#line-plot text')).map(t => t.textContent),
+  line_bodies: Array.from(document.querySelectorAll('#line-plot g.train-shape rect.body'))
+    .map(r => [Number(r.getAttribute('x')), Number(r.getAttribute('width'))]),
   header: document.getElementById('service-status').textContent,
   round_ms: Number(document.getElementById('service-status').dataset.lastRoundMs),
   foreign: performance.getEntriesByType('resource').map(e => e.name).filter(n => !n.startsWith(location.origin)),
@@ -553,6 +555,19 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
         assert!(labels.contains(&format!("{:.0} m", number(&p["train_length_m"]))), "{labels}");
     }
     assert!(labels.contains("stop target"), "{labels}");
+    // To scale: one metre is as wide for every train's body and every gap between them.
+    let bodies = page["line_bodies"].as_array().expect("bodies");
+    assert_eq!(bodies.len(), predictions.len(), "one body per train");
+    let scale = number(&bodies[0][1]) / number(&predictions[0]["train_length_m"]);
+    for (i, (b, p)) in bodies.iter().zip(&predictions).enumerate() {
+        let width = number(&b[1]) / number(&p["train_length_m"]);
+        assert!((width / scale - 1.0).abs() < 1e-9, "train {i}: {width} px/m against {scale}");
+        if i > 0 {
+            let gap_px = number(&bodies[i - 1][0]) - number(&b[0]) - number(&b[1]);
+            let gap_m = number(&trains[i]["inputs"]["gap"]);
+            assert!((gap_px / (gap_m * scale) - 1.0).abs() < 1e-9, "train {i}: the gap at scale");
+        }
+    }
     // The model version in the header (and so in the screenshot) is the service's.
     let health = app.get("/healthz").await;
     let version = health.body["model_version"].as_str().expect("model version");
@@ -613,15 +628,25 @@ async fn exercise(app: Arc<TestApp>, session: Session, shots: PathBuf) {
     assert_eq!(predictions[0]["coupler_envelope"].as_array().map(Vec::len), Some(102), "3 + 100 vehicles");
     assert!(predictions[0]["pneumatic"]["max_cylinder_kpa"].as_f64().is_some_and(|k| k > 0.0));
 
-    // A running refresh can be cancelled; the service's work stops with it.
+    // A running refresh updates each card as its answer arrives, and can be cancelled; the
+    // service's work stops with it.
     select(&session, "#refresh-mode", "thorough").await;
     session.click("#line-form button[type=submit]").await;
-    session.wait_for("a thorough refresh under way", "document.body.dataset.state === 'computing'").await;
+    session
+        .wait_for(
+            "the first card's thorough prediction while the others wait",
+            "document.body.dataset.state === 'computing'
+             && document.querySelector('#trains > li:nth-child(1) .stop-m').dataset.value !== undefined
+             && document.querySelector('#trains > li:last-child .badge').textContent === 'pending'",
+        )
+        .await;
     app.wait_busy(1).await;
     session.click("#cancel-refresh").await;
     session.wait_for("the cancellation", "document.body.dataset.state === 'cancelled'").await;
     let text = session.js("return document.getElementById('refresh-text').textContent;").await;
     assert!(text.as_str().is_some_and(|t| t.starts_with("cancelled")), "{text}");
+    let last = session.js("return document.querySelector('#trains > li:last-child .badge').textContent;").await;
+    assert_eq!(last, "cancelled", "the card the cancelled refresh did not reach says so");
     let t0 = Instant::now();
     while app.state.pool.busy() > 0 {
         assert!(t0.elapsed() < Duration::from_secs(5), "the service still simulates 5 s after the cancellation");
