@@ -628,7 +628,7 @@
     if (caveat) {
       if (worst < 1) colour = "caution";
       badge = worst < 1 ? caveat : badge + " · " + caveat;
-      text += "; not clear: " + runs.slides.concat(runs.notStopped).join(", ") + ", so the distances are optimistic";
+      text += "; not clear: " + runs.slides.concat(runs.notStopped).join(", ") + ": a train whose wheels slide or that does not stop is never clear";
     }
     return { colour, badge, text };
   }
@@ -676,7 +676,7 @@
     $(".consist-summary", li).textContent = consistSummary(r.train) + " · " + fmt(p.train_length_m, 0) + " m, " + fmt(p.train_mass_t, 0) + " t";
     if (p.stopped) setValue($(".stop-m", li), fmt(p.stopping_distance_m, 1) + " m in " + fmt(p.stopping_time_s, 1) + " s", p.stopping_distance_m);
     else setValue($(".stop-m", li), "does not stop (" + (p.not_stopped_reason || "cap reached") + "; " + fmt(p.distance_travelled_m, 0) + " m run)", null);
-    if (p.wheel_lockup) sub($(".stop-m", li), "a wheel slid" + vehicles(p.lockup_vehicles) + ": optimistic");
+    if (p.wheel_lockup) sub($(".stop-m", li), "a wheel slid" + vehicles(p.lockup_vehicles) + ": the stop counts its falling friction");
 
     const q = quantileOf(p, r.line.confidence);
     const p95 = $(".p95-m", li);
