@@ -65,6 +65,21 @@ pub fn air_scenario(vehicles: Vec<VehicleParams>, kmh: f64, mu: f64, p: Pneumati
     s
 }
 
+/// 1 ES44AC + 7 empty covered hoppers with the cars' brake as issue 24 stated it (model m5's
+/// empty car: NBR 0.25, no rigging loss), 80 km/h in full service on μ 0.08 at `fidelity`: every
+/// car locks for most of the stop, on the falling friction of the default contact.
+pub fn locked_empties(fidelity: &str) -> Scenario {
+    scenario(&serde_json::json!({
+        "consist": [
+            {"preset": "locomotive_es44ac", "count": 1},
+            {"preset": "covered_hopper_empty", "count": 7, "brake": {"net_braking_ratio": 0.25, "rigging_efficiency": 1.0}}
+        ],
+        "initial_speed_kmh": 80, "adhesion": {"constant": 0.08},
+        "braking": {"dynamic_brake": false, "pneumatic": {"application": "full_service"}},
+        "model": {"fidelity": fidelity}
+    }))
+}
+
 /// The snapshot committed at `path`, to compare `now` with; `None` after writing `now` there
 /// instead when `UPDATE_SNAPSHOTS` is set (a deliberate regeneration, to be explained in the
 /// commit).

@@ -160,16 +160,9 @@ fn hybrid_agrees_with_full_on_the_dp_150_trains() {
 /// at μ(V)·N and that work must be counted wherever the audit puts it.
 #[test]
 fn hybrid_energy_audit_balances_while_cars_slide() {
-    let empties = serde_json::json!({
-        "consist": [
-            {"preset": "locomotive_es44ac", "count": 1},
-            {"preset": "covered_hopper_empty", "count": 7, "brake": {"net_braking_ratio": 0.25, "rigging_efficiency": 1.0}}
-        ],
-        "initial_speed_kmh": 80, "adhesion": {"constant": 0.08},
-        "braking": {"dynamic_brake": false, "pneumatic": {"application": "full_service"}},
-        "model": {"fidelity": "hybrid", "energy_audit": true}
-    });
-    let p = run(&scenario(&empties));
+    let mut s = locked_empties("hybrid");
+    s.model.energy_audit = true;
+    let p = run(&s);
     let e = p.energy_audit.expect("audit");
     println!("{:.2} m, lock-up {:?}, {e:?}", p.stopping_distance_m.unwrap(), p.lockup_vehicles);
     assert_eq!(p.lockup_vehicles, (1..8).collect::<Vec<_>>(), "every empty slides");

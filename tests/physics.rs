@@ -221,19 +221,10 @@ fn trace_is_sampled_at_the_interval() {
 /// where the work a sliding wheel does against the rail is creep work at the falling μ.
 #[test]
 fn energy_balance_while_wheels_slide_on_falling_friction() {
-    let empties = serde_json::json!({
-        "consist": [
-            {"preset": "locomotive_es44ac", "count": 1},
-            {"preset": "covered_hopper_empty", "count": 7, "brake": {"net_braking_ratio": 0.25, "rigging_efficiency": 1.0}}
-        ],
-        "initial_speed_kmh": 80, "adhesion": {"constant": 0.08},
-        "braking": {"dynamic_brake": false, "pneumatic": {"application": "full_service"}},
-        "model": {"fidelity": "full"}
-    });
-    for (name, request) in
-        [("ch4.5.5-mu0.2-notch3", case("ch4.5.5-mu0.2-notch3")["request"].clone()), ("1 + 7 empties", empties)]
-    {
-        let mut s = scenario(&request);
+    for (name, mut s) in [
+        ("ch4.5.5-mu0.2-notch3", scenario(&case("ch4.5.5-mu0.2-notch3")["request"])),
+        ("1 + 7 empties", locked_empties("full")),
+    ] {
         s.model.energy_audit = true;
         let p = run(&s);
         let e = p.energy_audit.unwrap();
