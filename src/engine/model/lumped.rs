@@ -396,11 +396,16 @@ impl Lumped {
         let th = (v / env.eps_coulomb_mps).tanh();
         let (air_nm, dair) = Self::air(s, env, v, th);
         let (shoe_n, dshoe) = self.shoe(env, t, v, th);
-        let (ratio, d_ratio) = env.friction.ratio(v);
-        let kinetic = AdhesionAt {
-            mu: mu.mu * ratio,
-            d_position: mu.d_position * ratio,
-            d_speed: mu.d_speed * ratio + mu.mu * d_ratio,
+        // Only a locked axle reads the kinetic μ (its exponential was a tenth of a rigid stop).
+        let kinetic = if self.locked.get().iter().any(|&l| l) {
+            let (ratio, d_ratio) = env.friction.ratio(v);
+            AdhesionAt {
+                mu: mu.mu * ratio,
+                d_position: mu.d_position * ratio,
+                d_speed: mu.d_speed * ratio + mu.mu * d_ratio,
+            }
+        } else {
+            mu
         };
         Wheel {
             mu,
