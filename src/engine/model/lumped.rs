@@ -172,8 +172,6 @@ pub struct Wheel {
     /// μ of a locked wheel, the peak μ at the slip velocity V (falling friction), with its
     /// partials: what a sliding axle brakes with.
     pub kinetic: AdhesionAt,
-    /// A locked axle's rail force at its static load, μ_kinetic·N (N).
-    pub kinetic_cap_n: f64,
     /// The seed's air-brake torque on one axle (N·m).
     pub air_nm: f64,
     /// The shoes' retarding force on one axle at the rail (N).
@@ -410,7 +408,6 @@ impl Lumped {
         Wheel {
             mu,
             kinetic,
-            kinetic_cap_n: kinetic.mu * self.n0_n * load_factor,
             load_factor,
             torque_factor,
             cap_n: mu.mu * self.n0_n * load_factor,
@@ -439,13 +436,10 @@ impl Lumped {
         }
     }
 
-    /// μN at one axle's static load under [`Lumped::static_mu`] (N).
+    /// μN at one axle's static load under [`Lumped::static_mu`] (N): [`Wheel::cap_n`] where
+    /// the front axle rolled.
     fn static_cap_n(&self, w: &Wheel) -> f64 {
-        if self.locked.get()[0] {
-            w.kinetic_cap_n
-        } else {
-            w.cap_n
-        }
+        self.static_mu(w).mu * self.n0_n * w.load_factor
     }
 
     /// Takes the accepted step's observation `o` as the axles' lock state for the next step:
