@@ -23,8 +23,8 @@ pub struct Quantile {
     /// when too few samples lie beyond it (the lower end) or when it falls among samples that
     /// did not stop (the upper end).
     pub ci95_m: [Option<f64>; 2],
-    /// Whether a wheel slid in the run of the draw at this quantile (its distance is then
-    /// optimistic); null when that draw's run is not known (it did not stop, or distances
+    /// Whether a wheel slid in the run of the draw at this quantile (its distance then rests on
+    /// a slide); null when that draw's run is not known (it did not stop, or distances
     /// given without runs).
     #[serde(default)]
     pub wheel_lockup: Option<bool>,
@@ -66,7 +66,7 @@ pub struct Distribution {
     /// with `uncertainty.return_samples`.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub samples_m: Vec<Option<f64>>,
-    /// Simulated samples in which a wheel slid (their distances are optimistic).
+    /// Simulated samples in which a wheel slid (their distances rest on a slide).
     #[serde(default)]
     pub lockup_samples: usize,
     /// Vehicles (0-based, front first) that slid in any simulated sample.

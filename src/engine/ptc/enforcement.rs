@@ -7,7 +7,7 @@
 //! at the confidence). The enforcement point lies one reaction run before the braking start;
 //! the reaction run is [`reaction_run`], which counts the speed a descent adds before the
 //! brakes act. The answer also says what the runs it rests on did ([`RunVerdict`]): a wheel
-//! that slid makes a distance optimistic, and a train that did not stop has none.
+//! that slid makes a distance rest on a slide, and a train that did not stop has none.
 
 use super::distribution::{quantile, sorted};
 use super::screening::SamplingReport;
@@ -67,7 +67,7 @@ pub enum Status {
     /// Both distances positive, and the runs behind them stopped without a wheel sliding.
     Clear,
     /// The warning distance is ≤ 0, or a run behind the answer had a wheel slide (its distance
-    /// is optimistic): warn the crew.
+    /// rests on a slide): warn the crew.
     Warning,
     /// The enforcement distance is ≤ 0, or the train cannot meet the target: brake now.
     Enforce,
@@ -309,7 +309,7 @@ pub struct CurvePoint {
     pub braking_start_m: Option<f64>,
     /// Braking distances the start took to solve.
     pub iterations: usize,
-    /// A wheel slid in this point's nominal run (its distance is optimistic).
+    /// A wheel slid in this point's nominal run (its distance rests on a slide).
     pub wheel_lockup: bool,
 }
 
@@ -344,7 +344,7 @@ pub struct Answer {
     /// Why a run did not.
     pub not_stopped_reason: Option<NotStoppedReason>,
     /// A wheel slid in a run the answer rests on (the nominal run from the braking start and,
-    /// with uncertainty, the draw at the quantile): the distance is optimistic.
+    /// with uncertainty, the draw at the quantile): the distance rests on a slide.
     pub wheel_lockup: bool,
     /// Vehicles (0-based, front first) that slid in those runs.
     pub lockup_vehicles: Vec<usize>,

@@ -85,7 +85,7 @@ pub enum SpacingStatus {
     /// stopped without a wheel sliding.
     Clear,
     /// Margin non-negative but below that share, or a wheel of the follower slid in a run
-    /// behind the answer (its distance is optimistic).
+    /// behind the answer (its distance rests on a slide, [`crate::engine::ptc::verdict`]).
     Caution,
     /// Margin negative, or the follower does not stop.
     Violation,

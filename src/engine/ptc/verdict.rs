@@ -1,6 +1,9 @@
 //! What the runs behind an answer did, and the one rule that follows: an answer that rests on a
-//! run in which a wheel slid (its distance is optimistic: README, "Known limits") or a train
-//! that did not stop (it has no distance) is never `clear`, whichever PTC question it answers.
+//! run in which a wheel slid or a train that did not stop (it has no distance) is never
+//! `clear`, whichever PTC question it answers. A slide's distance counts the sliding wheel's
+//! falling friction (model m7, docs/contact.md), but at dry-rail parameters from one source,
+//! for a wheel that flats as it slides and a brake that asked more than the rail gives: a
+//! distance that rests on a slide is not one to act on as clear.
 
 use crate::engine::prediction::{NotStoppedReason, Prediction};
 use serde::{Deserialize, Serialize};
@@ -13,7 +16,8 @@ pub struct RunVerdict {
     pub stopped: bool,
     /// Why a run did not, when one did not.
     pub not_stopped_reason: Option<NotStoppedReason>,
-    /// A wheel slid in a run: the distance is optimistic (README, "Known limits").
+    /// A wheel slid in a run: the brakes asked more than the rail gives, and the distance rests
+    /// on the slide (see the module's rule).
     pub wheel_lockup: bool,
     /// Vehicles (0-based, front first) with a wheel that slid in any of the runs.
     pub lockup_vehicles: Vec<usize>,
@@ -96,7 +100,7 @@ impl RunVerdict {
         }
         self.wheel_lockup.then(|| {
             format!(
-                "a wheel slid in a run behind this answer (vehicles {:?}): its distance is optimistic",
+                "a wheel slid in a run behind this answer (vehicles {:?}): its distance rests on a slide",
                 self.lockup_vehicles
             )
         })

@@ -63,8 +63,8 @@ pub struct SpacingResponse {
     /// The follower's runs behind the answer (its nominal run and, with uncertainty, the draw at
     /// its quantile) all stopped.
     pub stopped: bool,
-    /// A wheel slid in one of those runs: the follower's distance is optimistic, and the verdict
-    /// is never `clear`.
+    /// A wheel slid in one of those runs: the follower's distance rests on a slide, and the
+    /// verdict is never `clear`.
     pub wheel_lockup: bool,
     /// Vehicles of the follower (0-based, front first) that slid in those runs.
     pub lockup_vehicles: Vec<usize>,
