@@ -1,8 +1,9 @@
 //! Rigid fidelity against hybrid (divan), on the train ALTRIOS was compared on (BENCHMARKS.md):
 //! 2 ES44AC + 100 loaded covered hoppers from 80 km/h, full service, air brake only, μ 0.3.
 //!
-//! * `stop`: one stop to standstill on level track, at `hybrid` (the default for this train)
-//!   and at `rigid`.
+//! * `stop`: one stop to standstill on level track, at `hybrid` (the default for this train),
+//!   at `rigid`, and at `rigid` as the runs whose distance is all that is asked of them
+//!   (`Scenario::for_distance`: samples, braking-curve points, start searches) run it.
 //! * `plain_samples`: `POST /predict`'s work for a P99 with plain sampling on a 10 ‰ descent
 //!   (adhesion sd 10 %, mass 5 %, brake force 10 %): the nominal run at hybrid, then the draws at
 //!   the distance fidelity, 1,000 of them at `rigid` and, as the baseline in the same run, 100 at
@@ -36,7 +37,7 @@ fn train(grade_permille: f64) -> Scenario {
 }
 
 fn fidelity(name: &str) -> Fidelity {
-    if name == "rigid" {
+    if name.starts_with("rigid") {
         Fidelity::Rigid
     } else {
         Fidelity::Hybrid
@@ -58,10 +59,15 @@ fn uncertainty(samples: usize, confidence: f64, scheme: Scheme) -> Uncertainty {
     }
 }
 
-#[divan::bench(args = ["hybrid", "rigid"], sample_count = 10, sample_size = 1)]
+#[divan::bench(args = ["hybrid", "rigid", "rigid_distance_only"], sample_count = 10, sample_size = 1)]
 fn stop(b: Bencher, f: &str) {
     let mut s = train(0.0);
     s.model.fidelity = fidelity(f);
+    if f == "rigid_distance_only" {
+        // As a sample, a braking curve's point or a start search runs it.
+        s.model.distance_fidelity = Some(Fidelity::Rigid);
+        s = s.for_distance();
+    }
     b.bench(|| black_box(predict(black_box(&s), &Budget::unlimited()).expect("stop")));
 }
 

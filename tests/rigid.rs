@@ -209,3 +209,75 @@ fn a_rigid_train_stops_where_the_exact_integral_says() {
 fn v_shoe(speed_mps: f64) -> f64 {
     ptc_brake::engine::brakes::pneumatic::Shoe::Composition.friction(speed_mps * 3.6, 0.0).0
 }
+
+/// A run whose distance is all that is asked of it (`Scenario::for_distance`: a sample, a
+/// braking-curve point, a start search) against the full rigid run of the same train: the same
+/// stop to the bit and the same verdicts, wherever the group's wagons are cleared by the bound at
+/// once, one by one, or found at their limit and run again on their own.
+fn distance_only_agrees(name: &str, s: &Scenario) {
+    let mut full = s.clone();
+    full.model.fidelity = Fidelity::Rigid;
+    full.model.distance_fidelity = Some(Fidelity::Rigid);
+    let quick = full.for_distance();
+    assert!(quick.output.distance_only && quick.fidelity() == Fidelity::Rigid);
+    let (f, q) = (run(&full), run(&quick));
+    println!(
+        "{name}: {:?} m in {:.2} ms, distance only {:?} m in {:.2} ms; lock-up {:?}",
+        f.stopping_distance_m, f.solver.wall_time_ms, q.stopping_distance_m, q.solver.wall_time_ms, f.lockup_vehicles
+    );
+    assert_eq!(f.stopping_distance_m.map(f64::to_bits), q.stopping_distance_m.map(f64::to_bits), "{name}: distance");
+    assert_eq!(f.stopping_time_s.map(f64::to_bits), q.stopping_time_s.map(f64::to_bits), "{name}: time");
+    assert_eq!(f.distance_travelled_m.to_bits(), q.distance_travelled_m.to_bits(), "{name}: travelled");
+    assert_eq!((f.stopped, f.not_stopped_reason), (q.stopped, q.not_stopped_reason), "{name}: stopped");
+    assert_eq!((f.wheel_lockup, &f.lockup_vehicles), (q.wheel_lockup, &q.lockup_vehicles), "{name}: lock-up");
+    assert_eq!(f.solver.steps, q.solver.steps, "{name}: steps");
+}
+
+#[test]
+fn a_distance_only_run_stops_where_the_full_run_does() {
+    distance_only_agrees("a full service level", &scenario(&oracle(2, 100, "full_service", 0.0, false)));
+    distance_only_agrees("b emergency level", &scenario(&oracle(2, 100, "emergency", 0.0, false)));
+    distance_only_agrees("c full service 10 ‰ down", &scenario(&oracle(2, 100, "full_service", -10.0, false)));
+    distance_only_agrees("c2 full service 10 ‰ up", &scenario(&oracle(2, 100, "full_service", 10.0, false)));
+    distance_only_agrees("e instant (ECP, τ 0)", &scenario(&oracle(2, 100, "full_service", 0.0, true)));
+    let mut profile = scenario(&oracle(3, 60, "full_service", 0.0, false));
+    profile.track.gradient_permille = vec![(0.0, 0.0), (300.0, -12.0), (900.0, -12.0), (1200.0, 4.0)];
+    distance_only_agrees("a falling then rising profile", &profile);
+    let mixed = json!({
+        "consist": [{"preset": "locomotive_et44ac", "count": 2}, {"preset": "tank_car_loaded", "count": 20},
+                    {"preset": "covered_hopper_empty", "count": 10}, {"preset": "locomotive_es44ac", "count": 1},
+                    {"preset": "gondola_loaded", "count": 20}],
+        "initial_speed_kmh": 70.0,
+        "adhesion": {"constant": 0.25},
+        "braking": {"dynamic_brake": true, "pneumatic": {"application": "full_service"}},
+    });
+    distance_only_agrees("mixed library consist, DP, dynamic brake", &scenario(&mixed));
+    // Empties that slide (the group finds them at their limit, the run is repeated), and
+    // empties near their limit on a descent, every car with its own sampled brake and mass.
+    let slide = json!({
+        "consist": [{"preset": "locomotive_es44ac", "count": 1},
+                    {"preset": "covered_hopper_empty", "count": 5, "brake": {"net_braking_ratio": 0.274}},
+                    {"preset": "covered_hopper_loaded", "count": 5}],
+        "initial_speed_kmh": 60.0,
+        "adhesion": {"constant": 0.06},
+        "braking": {"dynamic_brake": false, "pneumatic": {"application": "emergency"}},
+    });
+    let s = scenario(&slide);
+    distance_only_agrees("sliding single-capacity empties", &s);
+    assert!(run(&s.for_distance()).wheel_lockup, "the empties slide in a distance-only run too");
+    let mut near = oracle(2, 50, "emergency", -8.0, false);
+    near["consist"][1]["preset"] = json!("covered_hopper_empty");
+    near["adhesion"] = json!({"constant": 0.09});
+    let near = scenario(&near);
+    let u = ptc_brake::engine::ptc::Uncertainty {
+        spreads: ptc_brake::engine::ptc::SOURCED,
+        samples: 3,
+        ..Default::default()
+    };
+    for (k, f) in u.draws(&near).iter().enumerate() {
+        distance_only_agrees(
+            &format!("empties on μ 0.09, 8 ‰ down, draw {k}"),
+            &ptc_brake::engine::ptc::uncertainty::perturb(&near, f),
+        );
+    }
+}

@@ -188,6 +188,11 @@ impl Default for ModelOptions {
 pub struct OutputOptions {
     /// Sample a trace every this many seconds; `None` for no trace.
     pub trace_interval_s: Option<f64>,
+    /// Only the stop is asked of the run: its distance and time, whether and why not it
+    /// stopped, and whether and where a wheel slid ([`Scenario::for_distance`]). The per-axle
+    /// creep peaks of the rigid group's wagons, the coupler envelope and the highest cylinder
+    /// pressure are then not recorded (reported as zero); every verdict is as in a full run.
+    pub distance_only: bool,
 }
 
 /// One validated prediction problem.
@@ -235,6 +240,16 @@ impl Scenario {
             (None, Fidelity::Hybrid | Fidelity::Reduced | Fidelity::Rigid) => Fidelity::Rigid,
             (None, own) => own,
         }
+    }
+
+    /// The run of this scenario whose distance and verdicts are all that is asked of it, at
+    /// its distance fidelity ([`Scenario::distance_fidelity`]), recording only what those need
+    /// ([`OutputOptions::distance_only`], no trace).
+    pub fn for_distance(&self) -> Scenario {
+        let mut r = self.clone();
+        r.model.fidelity = self.distance_fidelity();
+        r.output = OutputOptions { trace_interval_s: None, distance_only: true };
+        r
     }
 
     /// Length of the train over couplers (m).

@@ -25,17 +25,41 @@ pub struct Track {
 /// Curve resistance, eq 2.22: 6116/R newtons per tonne (R in m).
 pub const CURVE_RESISTANCE_N_PER_TONNE_M: f64 = 6116.0;
 
-/// The last answer of [`Track::force_at_cached`], for the next body of a run of them, and
+/// What the grade force on any mass takes from a gradient gp (‰): sin and cos of its angle
+/// atan(gp/1000), and 1 + (gp/1000)².
+#[derive(Clone, Copy, Debug)]
+struct Incline {
+    sin: f64,
+    cos: f64,
+    one_plus_slope2: f64,
+}
+
+impl Incline {
+    fn of(gp: f64) -> Self {
+        let slope = gp / 1000.0;
+        let angle = slope.atan();
+        Incline { sin: angle.sin(), cos: angle.cos(), one_plus_slope2: 1.0 + slope * slope }
+    }
+}
+
+/// The last incline of [`Track::force_at_cached`], for the next body of a run of them, and
 /// the gradient where it is one value over the run's whole span ([`GradeCache::over`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct GradeCache {
-    last: Option<([f64; 4], (f64, f64))>,
+    /// The last gradient and slope looked up and its [`Incline`].
+    last: Option<((f64, f64), Incline)>,
     /// (from, to, gradient and slope): what [`Track::gradient_at`] answers everywhere in
     /// [from, to] (m).
     uniform: Option<(f64, f64, (f64, f64))>,
 }
 
 impl GradeCache {
+    /// The gradient (‰) under every body of the span, where [`GradeCache::over`] found it one
+    /// value there with no curves.
+    pub fn uniform_permille(&self) -> Option<f64> {
+        self.uniform.map(|(_, _, (gp, _))| gp)
+    }
+
     /// A cache for bodies between track positions `from_m` and `to_m`: where no gradient row
     /// lies between them and the gradient does not change along the row interval they share,
     /// [`Track::gradient_at`] gives every one of them the same answer (a constant piece's
@@ -52,10 +76,11 @@ impl GradeCache {
 }
 
 impl Track {
-    /// [`Track::force_at`], the answer of the body before taken again where this one stands on
-    /// the same gradient and slope with the same mass and there are no curves (the force then
-    /// depends on nothing else): a long train's wagons on a grade, whose arctangent, sine and
-    /// cosine each were a third of a rigid stop on a descent.
+    /// [`Track::force_at`], the incline of the body before taken again where this one stands
+    /// on the same gradient and slope and there are no curves (its mass then scales the same
+    /// sine and cosine): a long train's wagons on a grade, whose arctangent, sine and cosine
+    /// each were a third of a rigid stop on a descent, and still were with a mass of its own
+    /// per wagon (a sample's per-car factors) while the cache asked for the same mass too.
     pub fn force_at_cached(&self, x: f64, mass_kg: f64, g: f64, cache: &mut GradeCache) -> (f64, f64) {
         if !self.curves.is_empty() {
             return self.force_at(x, mass_kg, g);
@@ -64,15 +89,15 @@ impl Track {
             Some((from, to, gradient)) if from <= x && x <= to => gradient,
             _ => self.gradient_at(x),
         };
-        let key = [gp, dgp, mass_kg, g];
-        match cache.last {
-            Some((k, f)) if k == key => f,
+        let incline = match cache.last {
+            Some((k, incline)) if k == (gp, dgp) => incline,
             _ => {
-                let f = self.force_at(x, mass_kg, g);
-                cache.last = Some((key, f));
-                f
+                let incline = Incline::of(gp);
+                cache.last = Some(((gp, dgp), incline));
+                incline
             }
-        }
+        };
+        self.force_on(x, mass_kg, g, (gp, dgp), incline)
     }
 
     /// Gradient at a position (‰) and its slope (‰/m).
@@ -84,10 +109,16 @@ impl Track {
     /// (N, positive opposing forward motion on an up-grade), and its derivative in x (N/m).
     pub fn force_at(&self, x: f64, mass_kg: f64, g: f64) -> (f64, f64) {
         let (gp, dgp) = self.gradient_at(x);
-        let slope = gp / 1000.0;
-        let angle = slope.atan();
-        let grade = mass_kg * g * angle.sin();
-        let d_grade = mass_kg * g * angle.cos() / (1.0 + slope * slope) * dgp / 1000.0;
+        self.force_on(x, mass_kg, g, (gp, dgp), Incline::of(gp))
+    }
+
+    /// [`Track::force_at`] where the gradient and slope there are `gradient` and their incline
+    /// `incline`.
+    fn force_on(&self, x: f64, mass_kg: f64, g: f64, gradient: (f64, f64), incline: Incline) -> (f64, f64) {
+        let dgp = gradient.1;
+        let Incline { sin, cos, one_plus_slope2 } = incline;
+        let grade = mass_kg * g * sin;
+        let d_grade = mass_kg * g * cos / one_plus_slope2 * dgp / 1000.0;
         let curve: f64 = self
             .curves
             .iter()

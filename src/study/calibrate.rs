@@ -63,7 +63,7 @@ pub fn ramp_test(mu: f64, carbody_mass_kg: f64) -> Result<Vec<Point>, StudyError
     // at mm/s and falling friction leaves μ within a few per cent; past the peak, where the
     // two contacts part, the ramp has ended (f ≥ 0.995).
     s.model.friction = FrictionLaw::Constant;
-    s.output = OutputOptions { trace_interval_s: Some(SAMPLE_S) };
+    s.output = OutputOptions { trace_interval_s: Some(SAMPLE_S), distance_only: false };
     let model = Landed::new(FullModel::new(&s), s.model.max_time_s);
     let p = predict_on(&model, &s, &Budget::unlimited())?;
     let tr = p.trace.ok_or_else(|| StudyError::Check("the ramp run returned no trace".into()))?;

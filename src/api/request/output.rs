@@ -62,7 +62,7 @@ impl OutputSpec {
                 ),
             ));
         }
-        Ok(OutputOptions { trace_interval_s: trace.then_some(interval) })
+        Ok(OutputOptions { trace_interval_s: trace.then_some(interval), distance_only: false })
     }
 }
 

@@ -186,6 +186,10 @@ pub struct Wheel {
     /// tanh(v/ε): how far the Coulomb-like forces (friction brakes, rolling resistance) have
     /// turned on through standstill at this speed, computed once for all three.
     pub coulomb_tanh: f64,
+    /// The grade and curves' force on the vehicle there (N) and its d/dx (N/m), zero on level
+    /// track: looked up once for the static estimate that the rigid model asks three times
+    /// per evaluation of a locomotive.
+    pub grade: (f64, f64),
 }
 
 /// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
@@ -288,12 +292,12 @@ impl Lumped {
     // code moved in issue 29, and `#[inline]` did not bring it back (3 % more instructions on
     // the rigid model's sampling of examples/requests/airbrake-50-uncertain.json).
     #[inline(always)]
-    fn estimate(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> StaticEstimate {
+    fn estimate(&self, env: &Environment, v: f64, w: &Wheel, dynb: &DynamicBrake) -> StaticEstimate {
         let demand = dynb.force_n + w.friction_n;
         let slides0 = self.slides(w, dynb);
         let frr = env.rolling.force_at_tanh(self.w_ws_t, v, env.eps_coulomb_mps, w.coulomb_tanh);
         let drag = (self.drag * v * v.abs(), 2.0 * self.drag * v.abs());
-        let grade = if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) };
+        let grade = w.grade;
         let f0 = if slides0 { self.static_cap_n(w) * demand.signum() } else { demand } + frr.0;
         let (m0, spin0) = if slides0 { (self.mass_kg, 0.0) } else { (self.m_eff_kg, self.spin_mass_kg) };
         StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 }
@@ -308,22 +312,21 @@ impl Lumped {
     pub fn quasi_static_pull(
         &self,
         env: &Environment,
-        x: f64,
         v: f64,
         w: &Wheel,
         dynb: &DynamicBrake,
         accel_mps2: f64,
         own: Cols,
     ) -> Pull {
-        let e = self.estimate(env, x, v, w, dynb);
+        let e = self.estimate(env, v, w, dynb);
         let force_n = e.m0 * accel_mps2 + self.axles as f64 * e.f0 + e.drag.0 + e.grade.0;
         Pull { force_n, partials: [(own.x, 0.0), (own.v, 0.0), (own.x, 0.0), (own.v, 0.0), (own.x, 0.0), (own.v, 0.0)] }
     }
 
     /// The vehicle's retarding force at its static axle loads (N) and the mass it accelerates
     /// then (kg).
-    pub fn static_force(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake) -> (f64, f64) {
-        let e = self.estimate(env, x, v, w, dynb);
+    pub fn static_force(&self, env: &Environment, v: f64, w: &Wheel, dynb: &DynamicBrake) -> (f64, f64) {
+        let e = self.estimate(env, v, w, dynb);
         (self.axles as f64 * e.f0 + e.drag.0 + e.grade.0, e.m0)
     }
 
@@ -334,8 +337,8 @@ impl Lumped {
     /// loads where axles slide: the deceleration is taken from the rail forces at the static
     /// loads (exact while every axle rolls or every one slides, since the transfers sum to
     /// zero), then each axle's load follows from it ([`Lumped::transfer`]).
-    pub fn loads(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
-        let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, x, v, w, dynb);
+    pub fn loads(&self, env: &Environment, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
+        let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, v, w, dynb);
         let drivers = self.transfer_drivers(pull.force_n, f0, drag.0, grade.0, m0, spin0);
         let (mut axle_n, mut slides, mut rolling) = ([0.0; MAX_AXLES], [false; MAX_AXLES], 0);
         let n = self.axles.min(MAX_AXLES);
@@ -442,6 +445,7 @@ impl Lumped {
             friction_n: air_nm / self.r0_m + shoe_n,
             d_friction: dair / self.r0_m + dshoe,
             coulomb_tanh: th,
+            grade: if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) },
         }
     }
 
@@ -691,6 +695,8 @@ impl Lumped {
 /// observation instead of once per wagon ([`Lumped::observe_rolling`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Alike {
+    /// The observed time (s).
+    pub t_s: f64,
     /// μ under every wagon, where the adhesion does not depend on position.
     pub mu: Option<AdhesionAt>,
     /// Chapter-6 factor on the normal load (-).
@@ -708,6 +714,7 @@ impl Alike {
     pub fn at(s: &Scenario, env: &Environment, t: f64, v: f64) -> Self {
         let th = (v / env.eps_coulomb_mps).tanh();
         Self {
+            t_s: t,
             mu: (!env.adhesion.model().depends_on_position()).then(|| env.adhesion.at(t, 0.0, v)),
             load_factor: disturbance::factor(&s.model.disturbances, Target::NormalLoad, t),
             coulomb_tanh: th,
@@ -728,51 +735,102 @@ pub struct RollingShare {
     pub mass_kg: f64,
 }
 
+/// One axle's dynamic load as an affine function of what changes between observations of a
+/// rolling vehicle whose static estimate rolls ([`Lumped::load_terms`]): the load factor
+/// times n0 + a·`per_accel_kg` + G·`per_grade` + D·`per_drag` + f0·`per_rail`, a the train's
+/// acceleration, G its grade force, D its drag and f0 one axle's rail force (the brakes' demand
+/// plus rolling resistance) (N).
+#[derive(Clone, Copy, Debug)]
+pub struct LoadTerms {
+    /// Static load n0 (N).
+    pub n0_n: f64,
+    /// Per m/s² of the train's acceleration (kg).
+    pub per_accel_kg: f64,
+    /// Per newton of grade force (-).
+    pub per_grade: f64,
+    /// Per newton of drag (-).
+    pub per_drag: f64,
+    /// Per newton of one axle's rail force (-).
+    pub per_rail: f64,
+}
+
+/// What a rolling wagon of the rigid group meets at one observed step
+/// ([`Lumped::rolling_at`]): everything its observation's rows are written from.
+#[derive(Clone, Copy, Debug)]
+pub struct Rolling {
+    /// Its brake cylinder pressure (kPa).
+    pub cylinder_kpa: f64,
+    /// Each shoe's retarding force at the tread (N).
+    pub shoe_n: f64,
+    /// μ under it.
+    pub mu: AdhesionAt,
+    /// The brakes' demand on each axle (N).
+    pub demand_n: f64,
+    /// Each axle's dynamic load (N).
+    pub axle_n: [f64; MAX_AXLES],
+    /// Rolling resistance of one axle (N).
+    pub frr_n: f64,
+    /// Aerodynamic drag (N).
+    pub drag_n: f64,
+    /// Grade and curves (N).
+    pub grade_n: f64,
+}
+
 impl Lumped {
-    /// A composition-shoed wagon without a dynamic brake observed at the train's acceleration
-    /// `accel_mps2`, as [`Lumped::wheel`], [`Lumped::quasi_static_pull`], [`Lumped::loads`],
-    /// [`Lumped::force`] and [`Lumped::observe_axles`] (creepage [`Creepage::SlidingOnly`])
-    /// would observe it, to the bit, but with only what a rolling wagon's observation reads:
-    /// none of the partials, the static estimate once, what the wagons share from `alike` (and
-    /// the grade from the wagon before, `grade_cache`),
-    /// and its cylinder's exponential once. None, with nothing written, where an axle is at
-    /// its limit or locked or the shoes are not composition: those take the general path.
+    /// Its axles' [`LoadTerms`]: [`Lumped::transfer_drivers`] with the pull that gives it the
+    /// train's acceleration a (m0·a + k·f0 + D + G, so that its a0 is a) written out.
+    pub fn load_terms(&self) -> impl Iterator<Item = LoadTerms> + '_ {
+        let (k, m0, spin0) = (self.axles as f64, self.m_eff_kg, self.spin_mass_kg);
+        self.transfer[..self.axles.min(MAX_AXLES)].iter().map(move |c| LoadTerms {
+            n0_n: self.n0_n,
+            per_accel_kg: c[0] + c[2] * m0 - c[3] * spin0,
+            per_grade: c[0] / self.mass_kg + c[2],
+            per_drag: c[1] + c[2],
+            per_rail: c[2] * k - c[3],
+        })
+    }
+
+    /// A composition-shoed wagon without a dynamic brake at the train's acceleration
+    /// `accel_mps2`, its cylinder at `cylinder_kpa`, as [`Lumped::wheel`],
+    /// [`Lumped::quasi_static_pull`] and [`Lumped::loads`] would find it, to the bit, but with
+    /// only what a rolling wagon needs: none of the partials, the static estimate once, what
+    /// the wagons share from `alike` (and the grade from the wagon before, `grade_cache`).
+    /// None where an axle's demand reaches `margin` times its μN (1 for the limit itself), or
+    /// an axle is locked, or the shoes are not composition: those take the general path.
     // Always inlined: called for every wagon at every observation, and out of line its nine
     // arguments and its result went through memory (2 % of a 100-car rigid stop's
     // instructions).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn observe_rolling(
+    pub fn rolling_at(
         &self,
         env: &Environment,
         alike: &Alike,
         grade_cache: &mut GradeCache,
-        t: f64,
+        cylinder_kpa: f64,
         x: f64,
         v: f64,
         accel_mps2: f64,
-        o: &mut Observation,
-    ) -> Option<RollingShare> {
+        margin: f64,
+    ) -> Option<Rolling> {
         let i = self.index;
-        let locked = self.locked.get();
-        if locked.iter().any(|&l| l) {
+        if self.locked.get().iter().any(|&l| l) {
             return None;
         }
-        let (cylinder_kpa, fn_n) = match (&env.pneumatic, env.air.get(i)) {
-            (Some(p), Some(a)) => {
+        let fn_n = match env.air.get(i) {
+            Some(a) if env.pneumatic.is_some() => {
                 if a.shoe != Shoe::Composition {
                     return None;
                 }
-                let kpa = p.cylinder_kpa(t, a.onset_s).0;
-                (kpa, a.force_per_kpa_n * kpa)
+                a.force_per_kpa_n * cylinder_kpa
             }
-            _ => (0.0, 0.0),
+            _ => 0.0,
         };
         let th = alike.coulomb_tanh;
         let shoe_n = if fn_n <= 0.0 { 0.0 } else { env.air[i].friction_factor * alike.shoe_mu * fn_n * th };
         let mu = match alike.mu {
             Some(mu) => mu,
-            None => env.adhesion.at(t, self.x0_m + x, v),
+            None => env.adhesion.at(alike.t_s, self.x0_m + x, v),
         };
         let lf = alike.load_factor;
         let friction_n = alike.air_nm / self.r0_m + shoe_n;
@@ -797,17 +855,42 @@ impl Lumped {
         let mut axle_n = [0.0; MAX_AXLES];
         for (c, load) in self.transfer[..n].iter().zip(&mut axle_n) {
             *load = self.axle_load_n(c, &drivers, lf);
-            if demand.abs() >= mu.mu * *load {
+            if demand.abs() >= margin * (mu.mu * *load) {
                 return None;
             }
         }
-        let rolling = n as f64;
+        Some(Rolling { cylinder_kpa, shoe_n, mu, demand_n: demand, axle_n, frr_n: frr, drag_n: drag, grade_n: grade })
+    }
+
+    /// A composition-shoed wagon without a dynamic brake observed at the train's acceleration
+    /// `accel_mps2` ([`Lumped::rolling_at`] at its own cylinder pressure), its rows written as
+    /// [`Lumped::force`] and [`Lumped::observe_axles`] (creepage [`Creepage::SlidingOnly`])
+    /// would write them, to the bit, and its cylinder's exponential once. None, with nothing
+    /// written, where an axle is at its limit or locked or the shoes are not composition:
+    /// those take the general path.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn observe_rolling(
+        &self,
+        env: &Environment,
+        alike: &Alike,
+        grade_cache: &mut GradeCache,
+        x: f64,
+        v: f64,
+        accel_mps2: f64,
+        o: &mut Observation,
+    ) -> Option<RollingShare> {
+        let i = self.index;
+        let kpa = env.cylinder_kpa(i, alike.t_s);
+        let r = self.rolling_at(env, alike, grade_cache, kpa, x, v, accel_mps2, 1.0)?;
+        let n = self.axles.min(MAX_AXLES);
+        let (k, rolling) = (self.axles as f64, n as f64);
+        let demand = r.demand_n;
         // The general path adds its sliding axles' force, here none: a signed zero, so that
         // the sum's bits (a zero's sign included) are that path's.
         let f_slide = demand.signum() * 0.0;
-        let rail_n = rolling * demand + f_slide + k * frr + drag;
-        let grade_n = grade;
-        let (dyn_nm, air_nm) = (DynamicBrake::default().force_n * self.r0_m, alike.air_nm + shoe_n * self.r0_m);
+        let rail_n = rolling * demand + f_slide + k * r.frr_n + r.drag_n;
+        let (dyn_nm, air_nm) = (DynamicBrake::default().force_n * self.r0_m, alike.air_nm + r.shoe_n * self.r0_m);
         let nc = &mut o.normalized_creep[i][..n];
         let cr = &mut o.creepage[i][..n];
         let loads = &mut o.axle_load_n[i][..n];
@@ -817,23 +900,23 @@ impl Lumped {
         let at = &mut o.air_torque_nm[i][..n];
         let mut shoe = 0.0;
         for q in 0..n {
-            let load = axle_n[q];
-            let cap = mu.mu * load;
+            let load = r.axle_n[q];
+            let cap = r.mu.mu * load;
             let fnorm = demand.abs() / cap;
             nc[q] = fnorm;
             cr[q] = if fnorm >= 1.0 { 1.0 } else { 0.0 };
             loads[q] = load;
             speed[q] = v;
-            mus[q] = mu.mu;
+            mus[q] = r.mu.mu;
             dt[q] = dyn_nm;
             at[q] = air_nm;
-            shoe += shoe_n.min(cap);
+            shoe += r.shoe_n.min(cap);
         }
         o.shoe_force_n += shoe;
         if let Some(c) = o.cylinder_kpa.get_mut(i) {
-            *c = cylinder_kpa;
+            *c = r.cylinder_kpa;
         }
-        Some(RollingShare { rail_n, grade_n, mass_kg: self.mass_kg + self.spin_mass_kg * rolling })
+        Some(RollingShare { rail_n, grade_n: r.grade_n, mass_kg: self.mass_kg + self.spin_mass_kg * rolling })
     }
 }
 

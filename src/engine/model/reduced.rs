@@ -99,7 +99,7 @@ impl ReducedModel {
                 front_coupler.map(|cp| (cp, Cols { x: i - 1, v: np + i - 1, row: i - 1 })),
                 rear.map(|cp| (cp, Cols { x: i + 1, v: np + i + 1, row: i + 1 })),
             );
-            let ld = lv.loads(&self.env, x, v, &w, &dynb, &pull);
+            let ld = lv.loads(&self.env, v, &w, &dynb, &pull);
             lv.apply(&self.env, cols, y, Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld }, &mut pass);
             self.apply_couplers(i, ld.mass_kg, front_coupler.take(), rear.as_ref(), &mut pass);
             front_coupler = rear;

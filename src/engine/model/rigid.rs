@@ -64,9 +64,123 @@ struct Group {
     t_ref_s: f64,
     /// Cylinder time constant τ (s); zero for a step to the target.
     tau_s: f64,
+    /// exp((t_i − t_ref)/τ) of every vehicle's onset t_i, by consist index (one for those
+    /// outside the group): a distance-only run's observation reads the group's cylinders from
+    /// it ([`Group::cylinder_kpa`]).
+    onset_factor: Vec<f64>,
+    /// Every wagon of the group at once ([`Bound`]).
+    bound: Bound,
+}
+
+/// How close to its adhesion limit a wagon may come in a distance-only observation's reading
+/// of its cylinder ([`Group::cylinder_kpa`]) and still be taken as rolling without the exact
+/// reading: that reading differs from the exact exponential by a few units in the last place
+/// of the target pressure, ten thousand times less than this.
+const SCREEN_MARGIN: f64 = 1.0 - 1e-9;
+
+/// The least and the most of one term over the group's wagons and axles.
+#[derive(Clone, Copy, Debug)]
+struct Span(f64, f64);
+
+impl Default for Span {
+    fn default() -> Self {
+        Span(f64::INFINITY, f64::NEG_INFINITY)
+    }
+}
+
+impl Span {
+    fn take(&mut self, x: f64) {
+        *self = Span(self.0.min(x), self.1.max(x));
+    }
+    /// The least of the term times x over the group.
+    fn least_times(&self, x: f64) -> f64 {
+        (self.0 * x).min(self.1 * x)
+    }
+}
+
+/// One bound on every wagon of the group at once, for a distance-only observation: where the
+/// most any wagon's brakes can ask stays clear of the least μN any of its axles can give, no
+/// wagon reaches its adhesion limit and none need be read ([`RigidModel::group_clear`]).
+///
+/// A rolling wagon j's axle q slides where d_j ≥ u·L_jq, u = μ × the load factor, d_j its
+/// brakes' demand, L_jq its dynamic load over the load factor: with [`LoadTerms`], n0 + A·a +
+/// P·G_j + Q·D_j + F·(d_j + r_j), G_j = m_j·γ its grade force (γ the grade's force per kg, one
+/// value over a uniform span), D_j = c_j·v|v| its drag, r_j = α + β·w_j its rolling resistance
+/// per axle (the Davis formula is affine in the tonnes per axle w_j). So none slides where
+/// d_max·max(0, 1 − u·F_min) < u·(least of every other term), and none's static estimate
+/// slides (what [`LoadTerms`] assume) where d_max < u·n0_min. d_max: the highest shoe force per
+/// kPa times friction factor at the first onset's cylinder pressure, every cylinder's upper
+/// bound, plus the seed's torque over the smallest wheel radius.
+#[derive(Clone, Copy, Debug, Default)]
+struct Bound {
+    n0_n: Span,
+    per_accel_kg: Span,
+    /// P·m_j: per newton per kilogram of grade force.
+    per_grade_kg: Span,
+    /// Q·c_j: per v|v|.
+    per_drag: Span,
+    per_rail: Span,
+    /// F·w_j: per newton per tonne of Davis's resistance per axle.
+    per_rail_t: Span,
+    /// Largest 1/r0 (1/m).
+    inv_r0_per_m: f64,
+    /// Largest shoe normal force per kPa times the shoe's friction factor (N/kPa).
+    shoe_per_kpa_n: f64,
+}
+
+impl Bound {
+    fn of(members: &[usize], lumped: &[Lumped], env: &Environment) -> Self {
+        let mut b = Bound::default();
+        for &i in members {
+            let l = &lumped[i];
+            for t in l.load_terms() {
+                b.n0_n.take(t.n0_n);
+                b.per_accel_kg.take(t.per_accel_kg);
+                b.per_grade_kg.take(t.per_grade * l.mass_kg);
+                b.per_drag.take(t.per_drag * l.drag);
+                b.per_rail.take(t.per_rail);
+                b.per_rail_t.take(t.per_rail * l.w_ws_t);
+            }
+            b.inv_r0_per_m = b.inv_r0_per_m.max(1.0 / l.r0_m);
+            if let Some(a) = env.air.get(i) {
+                b.shoe_per_kpa_n = b.shoe_per_kpa_n.max(a.force_per_kpa_n * a.friction_factor);
+            }
+        }
+        b
+    }
 }
 
 impl Group {
+    /// Wagon i's cylinder pressure at time t (kPa) for a distance-only observation, `e_t` being
+    /// exp(−(t − t_ref)/τ): p_t (1 − e_t · exp((t_i − t_ref)/τ)), the law of
+    /// [`crate::engine::brakes::pneumatic::Pneumatic::cylinder_kpa`] with one exponential per
+    /// observation instead of one per wagon (the exact one where the product is not finite).
+    fn cylinder_kpa(&self, env: &Environment, i: usize, t: f64, e_t: f64) -> f64 {
+        let (Some(p), Some(a)) = (&env.pneumatic, env.air.get(i)) else { return 0.0 };
+        if t <= a.onset_s {
+            return 0.0;
+        }
+        let pt = p.target_kpa();
+        if self.tau_s <= 0.0 {
+            return pt;
+        }
+        let f = e_t * self.onset_factor[i];
+        if f.is_finite() {
+            (pt * (1.0 - f)).max(0.0)
+        } else {
+            p.cylinder_kpa(t, a.onset_s).0
+        }
+    }
+
+    /// exp(−(t − t_ref)/τ) ([`Group::cylinder_kpa`]).
+    fn decay(&self, t: f64) -> f64 {
+        if self.tau_s > 0.0 {
+            (-(t - self.t_ref_s) / self.tau_s).exp()
+        } else {
+            0.0
+        }
+    }
+
     /// The group's shoe normal force times each shoe's friction factor at time t (N): Σ w_i (1 −
     /// exp(−(t − t_i)/τ)) over the onsets before t (the cylinder law of
     /// [`crate::engine::brakes::pneumatic::Pneumatic::cylinder_kpa`]).
@@ -168,7 +282,14 @@ impl RigidModel {
                 group.sum_w_n.push(w_sum);
                 group.sum_we_n.push(we_sum);
             }
+            group.onset_factor = vec![1.0; s.vehicles.len()];
+            if group.tau_s > 0.0 {
+                for &i in &group.members {
+                    group.onset_factor[i] = ((env.air[i].onset_s - group.t_ref_s) / group.tau_s).exp();
+                }
+            }
         }
+        group.bound = Bound::of(&group.members, &lumped, &env);
         let single_onsets = single.iter().filter_map(|&i| env.air.get(i)).map(|a| a.onset_s).filter(|t| t.is_finite());
         let breakpoints = Environment::breakpoints(s, single_onsets.collect());
         Self {
@@ -217,6 +338,47 @@ impl RigidModel {
     fn grade_cache(&self, s: f64) -> GradeCache {
         let (rear, front) = self.group.x0_span_m;
         GradeCache::over(&self.env.track, rear + s, front + s)
+    }
+
+    /// Whether [`Bound`] shows that no wagon of the group reaches its adhesion limit at this
+    /// observation (t, speed v, the train's acceleration a, `e_t` as in
+    /// [`Group::cylinder_kpa`]), the bound's two sides [`SCREEN_MARGIN`] apart. False where it
+    /// cannot say: μ depending on position, the gradient not one value under the group, or
+    /// the train not moving forward.
+    fn group_clear(&self, alike: &Alike, grade: &GradeCache, t: f64, v: f64, a: f64, e_t: f64) -> bool {
+        let (g, b) = (&self.group, &self.group.bound);
+        let Some(mu) = alike.mu else { return false };
+        if alike.air_nm < 0.0 {
+            return false;
+        }
+        let gamma = if self.env.level {
+            0.0
+        } else {
+            match grade.uniform_permille() {
+                Some(gp) => GRAVITY_MPS2 * (gp / 1000.0).atan().sin(),
+                None => return false,
+            }
+        };
+        if g.members.is_empty() || v <= 0.0 {
+            return g.members.is_empty();
+        }
+        let first_kpa = match &self.env.pneumatic {
+            Some(p) if t > g.t_ref_s => p.target_kpa() * if g.tau_s > 0.0 { 1.0 - e_t } else { 1.0 },
+            _ => 0.0,
+        };
+        let th = alike.coulomb_tanh;
+        let d_max = alike.air_nm * b.inv_r0_per_m + b.shoe_per_kpa_n * alike.shoe_mu * th * first_kpa;
+        let u = mu.mu * alike.load_factor;
+        let rolling = self.env.rolling.force_at_tanh(0.0, v, self.env.eps_coulomb_mps, th).0;
+        let per_tonne = self.env.rolling.force_at_tanh(1.0, v, self.env.eps_coulomb_mps, th).0 - rolling;
+        let least = b.n0_n.0
+            + b.per_accel_kg.least_times(a)
+            + b.per_grade_kg.least_times(gamma)
+            + b.per_drag.least_times(v * v)
+            + b.per_rail.least_times(rolling)
+            + b.per_rail_t.least_times(per_tonne);
+        let most = d_max * (1.0 - u * b.per_rail.0).max(0.0);
+        least > 0.0 && most < SCREEN_MARGIN * u * least && d_max < SCREEN_MARGIN * u * b.n0_n.0
     }
 
     /// The group's retarding force at (t, s, v) (N) with its partials in v and s.
@@ -272,7 +434,7 @@ impl RigidModel {
             let w = l.wheel(&self.scenario, &self.env, t, s, v);
             let braked = Braked { i, p, n0_n: l.n0_n, v_col: at.v, rc: self.ref_cols(i), w: &w };
             let dynb = self.tracking.brake(&self.scenario, braked, t, y, sink);
-            let (f, m) = l.static_force(&self.env, s, v, &w, &dynb);
+            let (f, m) = l.static_force(&self.env, v, &w, &dynb);
             f0 += f;
             m0 += m;
             singles.push((i, w, dynb));
@@ -281,8 +443,8 @@ impl RigidModel {
         let mut mass = self.group.m_eff_kg;
         for (i, w, dynb) in singles.iter() {
             let l = &self.lumped[*i];
-            let pull = l.quasi_static_pull(&self.env, s, v, w, dynb, a0, at);
-            let ld = l.loads(&self.env, s, v, w, dynb, &pull);
+            let pull = l.quasi_static_pull(&self.env, v, w, dynb, a0, at);
+            let ld = l.loads(&self.env, v, w, dynb, &pull);
             mass += ld.mass_kg;
             forces.push(l.force(&self.env, at, w, dynb, &pull, &ld));
         }
@@ -379,16 +541,31 @@ impl TrainModel for RigidModel {
         let mut kinetic = 0.0;
         let alike = Alike::at(&self.scenario, &self.env, t, v);
         let mut grade = if self.env.level { GradeCache::default() } else { self.grade_cache(s) };
+        let distance_only = self.scenario.output.distance_only;
+        let e_t = self.group.decay(t);
+        // Only whether they reach their adhesion limit is asked of the group's wagons in a
+        // distance-only run (no rows, no couplers): all of them at once where the bound shows
+        // none does, else each one at the one-exponential reading of its cylinder, read
+        // exactly where that is not clear of its limit.
+        let clear = distance_only && self.group_clear(&alike, &grade, t, v, a, e_t);
         for (i, (p, l)) in self.cars.iter().zip(&self.lumped).enumerate() {
             let alone = self.single.binary_search(&i).is_ok();
+            if distance_only && !alone && i != 0 {
+                let kpa = if clear { 0.0 } else { self.group.cylinder_kpa(&self.env, i, t, e_t) };
+                if clear || l.rolling_at(&self.env, &alike, &mut grade, kpa, s, v, a, SCREEN_MARGIN).is_some() {
+                    o.rolling_uniformly[i] = true;
+                    kinetic += 0.5 * (l.mass_kg + l.spin_mass_kg * l.axles as f64) * v * v;
+                    continue;
+                }
+            }
             // The front vehicle reports the motor's signals (TrackingBrakes::observe): it takes
             // the general path even as a wagon.
             let rolling =
-                if alone || i == 0 { None } else { l.observe_rolling(&self.env, &alike, &mut grade, t, s, v, a, o) };
+                if alone || i == 0 { None } else { l.observe_rolling(&self.env, &alike, &mut grade, s, v, a, o) };
             o.rolling_uniformly[i] = rolling.is_some();
             if let Some(r) = rolling {
                 coupler -= r.mass_kg * a + r.rail_n + r.grade_n;
-                if let Some(c) = o.coupler_force_n.get_mut(i) {
+                if let Some(c) = o.coupler_force_n.get_mut(i).filter(|_| !distance_only) {
                     *c = coupler;
                 }
                 kinetic += 0.5 * r.mass_kg * v * v;
@@ -397,8 +574,8 @@ impl TrainModel for RigidModel {
             let w = l.wheel(&self.scenario, &self.env, t, s, v);
             let braked = Braked { i, p, n0_n: l.n0_n, v_col: at.v, rc: self.ref_cols(i), w: &w };
             let dynb: DynamicBrake = self.tracking.brake(&self.scenario, braked, t, y, &mut sink);
-            let pull = l.quasi_static_pull(&self.env, s, v, &w, &dynb, a, at);
-            let ld = l.loads(&self.env, s, v, &w, &dynb, &pull);
+            let pull = l.quasi_static_pull(&self.env, v, &w, &dynb, a, at);
+            let ld = l.loads(&self.env, v, &w, &dynb, &pull);
             let f = l.force(&self.env, at, &w, &dynb, &pull, &ld);
             let creepage = if alone { Creepage::Kalker } else { Creepage::SlidingOnly };
             let meets = Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld };
@@ -411,7 +588,7 @@ impl TrainModel for RigidModel {
                 }
             }
             coupler -= ld.mass_kg * a + f.rail_n + f.grade_n;
-            if let Some(c) = o.coupler_force_n.get_mut(i) {
+            if let Some(c) = o.coupler_force_n.get_mut(i).filter(|_| !distance_only) {
                 *c = coupler;
             }
             kinetic += 0.5 * ld.mass_kg * v * v;
@@ -443,6 +620,76 @@ impl TrainModel for RigidModel {
                 Some(measurement.without_estimator())
             }
             Control::Notch { .. } | Control::TorqueRamp { .. } => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::ptc::uncertainty::{perturb, Uncertainty};
+
+    fn scenario(r: serde_json::Value) -> Scenario {
+        let req: crate::api::PredictRequest = serde_json::from_value(r).expect("request");
+        let mut s = req.into_scenario().expect("valid");
+        s.model.fidelity = crate::engine::scenario::Fidelity::Rigid;
+        s.for_distance()
+    }
+
+    fn train(wagon: &str, count: usize, mu: f64, application: &str, grade_permille: f64) -> Scenario {
+        scenario(serde_json::json!({
+            "consist": [{"preset": "locomotive_es44ac", "count": 2}, {"preset": wagon, "count": count}],
+            "initial_speed_kmh": 80.0,
+            "adhesion": {"constant": mu},
+            "braking": {"dynamic_brake": false, "pneumatic": {"application": application}},
+            "track": {"gradient_permille": [[-10000.0, grade_permille], [20000.0, grade_permille]]},
+        }))
+    }
+
+    /// Over a grid of observed states (time, speed, the train's acceleration), how often
+    /// [`RigidModel::group_clear`] clears the group, and how often some wagon is at its limit
+    /// read exactly; panics where it clears a group with a wagon at its limit.
+    fn check_bound(s: &Scenario) -> (usize, usize) {
+        let m = RigidModel::new(s, &[]);
+        let (mut cleared, mut at_limit) = (0, 0);
+        for t in [0.5, 2.0, 5.0, 8.0, 15.0, 40.0, 90.0] {
+            for v in [0.05, 1.0, 5.0, 15.0, 25.0] {
+                for a in [-2.0, -1.0, -0.4, -0.1, 0.0, 0.3] {
+                    let alike = Alike::at(s, &m.env, t, v);
+                    let mut grade = if m.env.level { GradeCache::default() } else { m.grade_cache(0.0) };
+                    let clear = m.group_clear(&alike, &grade, t, v, a, m.group.decay(t));
+                    let rolls = m.group.members.iter().filter(|&&i| i != 0).all(|&i| {
+                        let kpa = m.env.cylinder_kpa(i, t);
+                        m.lumped[i].rolling_at(&m.env, &alike, &mut grade, kpa, 0.0, v, a, 1.0).is_some()
+                    });
+                    assert!(!clear || rolls, "cleared a group with a wagon at its limit: t {t}, v {v}, a {a}");
+                    cleared += usize::from(clear);
+                    at_limit += usize::from(!rolls);
+                }
+            }
+        }
+        (cleared, at_limit)
+    }
+
+    #[test]
+    fn the_group_bound_clears_only_groups_whose_every_wagon_rolls() {
+        // Loaded hoppers on dry rail, level and on a descent: far from their limits, the bound
+        // clears the group at most states (what makes a distance-only run cheap).
+        for grade in [0.0, -10.0] {
+            let (cleared, at_limit) = check_bound(&train("covered_hopper_loaded", 100, 0.3, "full_service", grade));
+            assert_eq!(at_limit, 0);
+            assert!(cleared > 150, "the bound cleared only {cleared} of 210 states on {grade} ‰");
+        }
+        // Empties in emergency on a wet rail: wagons at their limit at many states, which the
+        // bound must never clear.
+        let (_, at_limit) = check_bound(&train("covered_hopper_empty", 30, 0.06, "emergency", 0.0));
+        assert!(at_limit > 20, "the check needs states with a wagon at its limit: {at_limit}");
+        // Every car with its own brake force, shoe friction and mass (the sourced per-car
+        // spreads of a sample), near the limit: empties on μ 0.12.
+        let s = train("covered_hopper_empty", 50, 0.12, "full_service", -8.0);
+        let u = Uncertainty { spreads: crate::engine::ptc::SOURCED, samples: 4, ..Uncertainty::default() };
+        for f in u.draws(&s) {
+            check_bound(&perturb(&s, &f));
         }
     }
 }

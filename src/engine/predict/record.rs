@@ -67,10 +67,13 @@ pub(super) struct Creep {
     pub(super) locked_vehicle: Vec<bool>,
     /// Creepage beyond which an axle counts as sliding (-).
     pub(super) lockup_creepage: f64,
+    /// A distance-only run ([`crate::engine::scenario::OutputOptions::distance_only`]): a
+    /// uniformly rolling vehicle's rows are not written, and it has nothing to record.
+    pub(super) distance_only: bool,
 }
 
 impl Creep {
-    pub(super) fn new(axles: &[usize], lockup_creepage: f64) -> Self {
+    pub(super) fn new(axles: &[usize], lockup_creepage: f64, distance_only: bool) -> Self {
         Self {
             peak_by_axle: axles.iter().map(|&k| vec![0.0; k]).collect(),
             max_creepage: 0.0,
@@ -81,6 +84,7 @@ impl Creep {
             lockup: false,
             locked_vehicle: vec![false; axles.len()],
             lockup_creepage,
+            distance_only,
         }
     }
 
@@ -95,7 +99,8 @@ impl Creep {
         let (lockup_creepage, mut max_creepage, mut lockup) = (self.lockup_creepage, self.max_creepage, self.lockup);
         for (v, axles) in o.normalized_creep.iter().enumerate() {
             let k = axles.len();
-            if o.rolling_uniformly.get(v).copied().unwrap_or(false) && self.record_rolling(v, o) {
+            if o.rolling_uniformly.get(v).copied().unwrap_or(false) && (self.distance_only || self.record_rolling(v, o))
+            {
                 continue;
             }
             let rows = axles.iter().zip(&o.axle_speed_mps[v][..k]).zip(&o.creepage[v][..k]);
@@ -202,7 +207,7 @@ impl Recorder {
     pub(super) fn new(s: &Scenario, axles: &[usize], first: Observation) -> Self {
         let ncp = first.coupler_force_n.len();
         let mut rec = Recorder {
-            creep: Creep::new(axles, s.model.lockup_creepage),
+            creep: Creep::new(axles, s.model.lockup_creepage, s.output.distance_only),
             buff: vec![Peak::default(); ncp],
             draft: vec![Peak::default(); ncp],
             tracking: Vec::new(),
@@ -235,10 +240,13 @@ impl Recorder {
     /// Accounts for a step of length dt ending at t with observation o.
     pub(super) fn record(&mut self, o: &Observation, t: f64, dt: f64) {
         self.creep.record(o, dt);
-        self.max_cylinder_kpa = o.cylinder_kpa.iter().copied().fold(self.max_cylinder_kpa, f64::max);
         if t > TRACKING_FROM_S {
             self.record_tracking(o, dt);
         }
+        if self.creep.distance_only {
+            return;
+        }
+        self.max_cylinder_kpa = o.cylinder_kpa.iter().copied().fold(self.max_cylinder_kpa, f64::max);
         for (c, &f) in o.coupler_force_n.iter().enumerate() {
             let kn = f / 1000.0;
             self.buff[c].update(-kn, t, o.front_position_m);

@@ -262,14 +262,6 @@ fn solve_start(
     Ok(Start { start_m, braking, iterations: MAX_START_ITERATIONS + 1, converged: false })
 }
 
-/// `s` at its distance fidelity ([`Scenario::distance_fidelity`]): the model of the runs
-/// that only search for a start or give a curve's distance.
-fn at_distance_fidelity(s: &Scenario) -> Scenario {
-    let mut r = s.clone();
-    r.model.fidelity = s.distance_fidelity();
-    r
-}
-
 /// [`solve_start`] on the train's distance-fidelity model first, then from its start at the
 /// train's own fidelity: the two agree within 0.1 % (tests/rigid.rs), so the second search
 /// starts within a metre or so of its root and takes a run or two of the costly model instead
@@ -283,7 +275,7 @@ fn solve_start_coarse_then_fine(
     x0: f64,
     budget: &Budget,
 ) -> Result<Start, EngineError> {
-    let coarse_model = at_distance_fidelity(s);
+    let coarse_model = s.for_distance();
     if coarse_model.fidelity() == s.fidelity() {
         return solve_start(s, q, speed_of, k, target_m, x0, budget);
     }
@@ -553,7 +545,7 @@ pub fn assess(s: &Scenario, q: &Question, budget: &Budget) -> Result<Answer, Eng
     }
     // The curve's points run at the distance fidelity, carried to the train's own model by the
     // ratio of the two nominal distances from the braking start.
-    let curve_model = at_distance_fidelity(s);
+    let curve_model = s.for_distance();
     let mut k_curve = k;
     if curve_model.fidelity() != s.fidelity() {
         if let (Some(x), Some(own_m)) = (braking_start_m, start.braking.nominal_m) {

@@ -203,9 +203,8 @@ pub fn sample(
     nominal_m: Option<f64>,
     budget: &Budget,
 ) -> Result<Sampled, EngineError> {
-    let fidelity = s.distance_fidelity();
-    let mut at = s.clone();
-    at.model.fidelity = fidelity;
+    let at = s.for_distance();
+    let fidelity = at.fidelity();
     let calibration = match nominal_m {
         Some(d) if fidelity != s.fidelity() => {
             predict(&at, budget)?.stopping_distance_m.filter(|&r| r > 0.0).map_or(1.0, |r| d / r)

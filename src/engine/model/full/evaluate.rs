@@ -147,7 +147,7 @@ impl FullModel {
         let ahead = (i > 0).then(|| (self.coupler(i - 1, t, y), self.carbody_cols(i - 1)));
         let behind = (i + 1 < self.cars.len()).then(|| (self.coupler(i, t, y), self.carbody_cols(i + 1)));
         let pull = Pull::new(own, ahead, behind);
-        let loads = l.loads(&self.env, x, v, &wheel, &DynamicBrake::default(), &pull);
+        let loads = l.loads(&self.env, v, &wheel, &DynamicBrake::default(), &pull);
         LumpedState { wheel, pull, loads }
     }
 
