@@ -212,6 +212,9 @@ pub struct RigidModel {
     momentum: Vec<(usize, f64)>,
     /// Wagons of the group that an observation found at their adhesion limit.
     slid: RefCell<Vec<usize>>,
+    /// The front vehicle and those in `single`, in consist order: what a distance-only
+    /// observation reads one by one where the group is cleared at once.
+    front_and_single: Vec<usize>,
     /// The environment's breakpoints but the group's onsets: each is a kink in one wagon's
     /// share of a sum over a hundred, which the error control steps over (landing on every
     /// one took most of a 100-car run's steps).
@@ -290,6 +293,7 @@ impl RigidModel {
             }
         }
         group.bound = Bound::of(&group.members, &lumped, &env);
+        let front_and_single = std::iter::once(0).chain(single.iter().copied().filter(|&i| i != 0)).collect();
         let single_onsets = single.iter().filter_map(|&i| env.air.get(i)).map(|a| a.onset_s).filter(|t| t.is_finite());
         let breakpoints = Environment::breakpoints(s, single_onsets.collect());
         Self {
@@ -305,6 +309,7 @@ impl RigidModel {
             env,
             scenario: s.clone(),
             slid: RefCell::new(Vec::new()),
+            front_and_single,
             scratch: RefCell::new(Scratch::default()),
         }
     }
@@ -548,13 +553,23 @@ impl TrainModel for RigidModel {
         // none does, else each one at the one-exponential reading of its cylinder, read
         // exactly where that is not clear of its limit.
         let clear = distance_only && self.group_clear(&alike, &grade, t, v, a, e_t);
-        for (i, (p, l)) in self.cars.iter().zip(&self.lumped).enumerate() {
+        if clear {
+            for &i in self.group.members.iter().filter(|&&i| i != 0) {
+                o.rolling_uniformly[i] = true;
+                kinetic += 0.5 * self.lumped[i].m_eff_kg * v * v;
+            }
+        }
+        // Cleared, the group's wagons are done: only the vehicles on their own and the front.
+        let every = (!clear).then_some(0..self.cars.len());
+        let few = clear.then_some(self.front_and_single.iter().copied());
+        for i in every.into_iter().flatten().chain(few.into_iter().flatten()) {
+            let (p, l) = (&self.cars[i], &self.lumped[i]);
             let alone = self.single.binary_search(&i).is_ok();
             if distance_only && !alone && i != 0 {
-                let kpa = if clear { 0.0 } else { self.group.cylinder_kpa(&self.env, i, t, e_t) };
-                if clear || l.rolling_at(&self.env, &alike, &mut grade, kpa, s, v, a, SCREEN_MARGIN).is_some() {
+                let kpa = self.group.cylinder_kpa(&self.env, i, t, e_t);
+                if l.rolling_at(&self.env, &alike, &mut grade, kpa, s, v, a, SCREEN_MARGIN).is_some() {
                     o.rolling_uniformly[i] = true;
-                    kinetic += 0.5 * (l.mass_kg + l.spin_mass_kg * l.axles as f64) * v * v;
+                    kinetic += 0.5 * l.m_eff_kg * v * v;
                     continue;
                 }
             }
@@ -580,7 +595,9 @@ impl TrainModel for RigidModel {
             let creepage = if alone { Creepage::Kalker } else { Creepage::SlidingOnly };
             let meets = Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld };
             l.observe_axles(&self.env, t, v, meets, creepage, o);
-            self.tracking.observe(&self.scenario, braked, t, y, &dynb, o);
+            if !distance_only {
+                self.tracking.observe(&self.scenario, braked, t, y, &dynb, o);
+            }
             if !alone && ld.slides.iter().take(l.axles).any(|&b| b) {
                 let mut slid = self.slid.borrow_mut();
                 if !slid.contains(&i) {

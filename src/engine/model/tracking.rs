@@ -85,7 +85,12 @@ impl TrackingBrakes {
             Control::Pid(p) => p.measurement,
             _ => Measurement::Ideal,
         };
-        let curve = measurement.uses_curve().then(CalibrationCurve::shipped);
+        // The reading gives the dynamic brake's force and the observed controller signals: a
+        // distance-only run without a dynamic brake asks for neither (the rigid model does not
+        // observe its controllers there), and each reading is 400 inversions of Kalker's law
+        // (a tenth of such a run).
+        let read = s.braking.dynamic_brake || !s.output.distance_only;
+        let curve = (measurement.uses_curve() && read).then(CalibrationCurve::shipped);
         // A reading depends on the locomotive only through its axle load and wheel radius:
         // one per kind, cloned to the others (each is 400 inversions of Kalker's law, and a
         // rigid run builds them for every sample).
