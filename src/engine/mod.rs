@@ -52,4 +52,4 @@ pub use scenario::Scenario;
 /// Version of the model and numerics; part of every cache key and reported in predictions.
 /// The suffix steps whenever what a default request predicts moves; CHANGELOG.md says what
 /// moved in each step and by how much.
-pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m8");
+pub const MODEL_VERSION: &str = concat!("ptc-brake-", env!("CARGO_PKG_VERSION"), "-m9");

@@ -58,9 +58,21 @@ pub struct TrackingBrakes {
     reading: Vec<Option<Reading>>,
 }
 
+/// Which locomotives under a closed-loop controller carry a reference model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum References {
+    /// Every one, as the multibody locomotive carries its controller (the reduced model).
+    EveryLocomotive,
+    /// Only where the dynamic brake is credited: without it a reference model acts on
+    /// nothing, and its states only held the step size down (154 steps against 97 for a
+    /// 100-car rigid stop in full service, the same stop within 1e-5).
+    WhereCredited,
+}
+
 impl TrackingBrakes {
-    /// The locomotives' brakes of a scenario whose contact ellipse is `ellipse`.
-    pub fn new(s: &Scenario, ellipse: &Ellipse) -> Self {
+    /// The locomotives' brakes of a scenario whose contact ellipse is `ellipse`, with
+    /// reference models as `references` says.
+    pub fn new(s: &Scenario, ellipse: &Ellipse, references: References) -> Self {
         // A PID is reduced like the MRAC, to ideal tracking of its target: a reference model
         // with the same u_c(v) (its target is r itself, so the model's lag is the only
         // difference, well inside the 2 % the reduction is held to).
@@ -74,7 +86,8 @@ impl TrackingBrakes {
             .vehicles
             .iter()
             .map(|v| {
-                (mrac.is_some() && v.kind == VehicleKind::Locomotive).then(|| {
+                let credited = s.braking.dynamic_brake || references == References::EveryLocomotive;
+                (mrac.is_some() && v.kind == VehicleKind::Locomotive && credited).then(|| {
                     n_ctrl += 1;
                     n_ctrl - 1
                 })
