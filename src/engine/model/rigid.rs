@@ -33,7 +33,7 @@ use crate::engine::scenario::{Control, Scenario, GRAVITY_MPS2};
 use crate::engine::solver::{Jacobian, System};
 use crate::engine::track::GradeCache;
 use crate::engine::units::{mps_to_kmh, KMH_PER_MPS};
-use crate::engine::vehicle::{VehicleKind, VehicleParams};
+use crate::engine::vehicle::VehicleKind;
 use std::cell::RefCell;
 
 /// The vehicles whose forces are summed as one ([`RigidModel`]): wagons with composition shoes.
@@ -200,7 +200,6 @@ impl Group {
 pub struct RigidModel {
     scenario: Scenario,
     env: Environment,
-    cars: Vec<VehicleParams>,
     lumped: Vec<Lumped>,
     tracking: TrackingBrakes,
     n_ctrl: usize,
@@ -300,7 +299,6 @@ impl RigidModel {
             breakpoints,
             momentum: vec![(np, 1.0)],
             rate: (0..np).collect(),
-            cars: s.vehicles.clone(),
             lumped,
             tracking,
             n_ctrl,
@@ -435,7 +433,7 @@ impl RigidModel {
         forces.clear();
         let (mut f0, mut m0) = (fg, self.group.m_eff_kg);
         for &i in &self.single {
-            let (p, l) = (&self.cars[i], &self.lumped[i]);
+            let (p, l) = (&self.scenario.vehicles[i], &self.lumped[i]);
             let w = l.wheel(&self.scenario, &self.env, t, s, v);
             let braked = Braked { i, p, n0_n: l.n0_n, v_col: at.v, rc: self.ref_cols(i), w: &w };
             let dynb = self.tracking.brake(&self.scenario, braked, t, y, sink);
@@ -464,7 +462,7 @@ impl RigidModel {
     }
 
     fn prepare_observation(&self, o: &mut Observation) {
-        let n = self.cars.len();
+        let n = self.scenario.vehicles.len();
         if o.normalized_creep.len() != n {
             *o = Observation::for_consist(&self.axle_counts());
         }
@@ -560,10 +558,10 @@ impl TrainModel for RigidModel {
             }
         }
         // Cleared, the group's wagons are done: only the vehicles on their own and the front.
-        let every = (!clear).then_some(0..self.cars.len());
+        let every = (!clear).then_some(0..self.scenario.vehicles.len());
         let few = clear.then_some(self.front_and_single.iter().copied());
         for i in every.into_iter().flatten().chain(few.into_iter().flatten()) {
-            let (p, l) = (&self.cars[i], &self.lumped[i]);
+            let (p, l) = (&self.scenario.vehicles[i], &self.lumped[i]);
             let alone = self.single.binary_search(&i).is_ok();
             if distance_only && !alone && i != 0 {
                 let kpa = self.group.cylinder_kpa(&self.env, i, t, e_t);
@@ -625,10 +623,10 @@ impl TrainModel for RigidModel {
     }
     fn holding_n(&self, t: f64, y: &[f64]) -> (f64, f64) {
         let centres: Vec<f64> = self.lumped.iter().map(|l| l.x0_m + y[0]).collect();
-        self.env.holding_n(&self.cars, t, &centres)
+        self.env.holding_n(&self.scenario.vehicles, t, &centres)
     }
     fn axle_counts(&self) -> Vec<usize> {
-        self.cars.iter().map(|c| c.axles()).collect()
+        self.scenario.vehicles.iter().map(|c| c.axles()).collect()
     }
     fn measurement(&self) -> Option<crate::engine::control::MeasurementKind> {
         // As the reduced model: no estimator states, the curve read at the static axle loads.

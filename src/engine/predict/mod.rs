@@ -163,11 +163,12 @@ fn run(model: &dyn TrainModel, s: &Scenario, budget: &Budget) -> Result<Predicti
     let mut observer = Observer {
         model,
         s,
-        rec: Recorder::new(s, &model.axle_counts(), first),
+        rec: Recorder::new(s, &model.axle_counts(), &first),
         weights: model.momentum_weights().to_vec(),
         front: model.front_position_index(),
         steepest_fall: s.track.steepest_fall_permille(),
-        obs: Observation::default(),
+        // The first observation's storage, its rows overwritten at every step.
+        obs: first,
         ybuf: vec![0.0; n],
         fbuf: vec![0.0; n],
         sample: Observation::default(),

@@ -186,6 +186,14 @@ pub(super) struct TraceSampler {
     pub(super) trace: Trace,
 }
 
+/// What the run keeps of its observation at t = 0 (whose storage the observer reuses).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct First {
+    kinetic_energy_j: f64,
+    elastic_energy_j: f64,
+    controllers: usize,
+}
+
 /// Everything the run accumulates step by step.
 pub(super) struct Recorder {
     pub(super) creep: Creep,
@@ -197,14 +205,14 @@ pub(super) struct Recorder {
     pub(super) not_stopped: Option<NotStoppedReason>,
     pub(super) last: Last,
     pub(super) trace: Option<TraceSampler>,
-    /// The observation at t = 0.
-    pub(super) first: Observation,
+    /// What the energy audit and the controller report read of the observation at t = 0.
+    pub(super) first: First,
     /// Highest brake-cylinder pressure seen (kPa).
     pub(super) max_cylinder_kpa: f64,
 }
 
 impl Recorder {
-    pub(super) fn new(s: &Scenario, axles: &[usize], first: Observation) -> Self {
+    pub(super) fn new(s: &Scenario, axles: &[usize], first: &Observation) -> Self {
         let ncp = first.coupler_force_n.len();
         let mut rec = Recorder {
             creep: Creep::new(axles, s.model.lockup_creepage, s.output.distance_only),
@@ -226,14 +234,17 @@ impl Recorder {
                 last_s: 0.0,
                 trace: Trace::default(),
             }),
-            first: Observation::default(),
+            first: First {
+                kinetic_energy_j: first.kinetic_energy_j,
+                elastic_energy_j: first.elastic_energy_j,
+                controllers: first.controllers.len(),
+            },
             max_cylinder_kpa: 0.0,
         };
-        rec.record(&first, 0.0, 0.0);
+        rec.record(first, 0.0, 0.0);
         if let Some(tr) = rec.trace.as_mut() {
-            push_sample(&mut tr.trace, 0.0, &first);
+            push_sample(&mut tr.trace, 0.0, first);
         }
-        rec.first = first;
         rec
     }
 
@@ -387,7 +398,7 @@ impl Recorder {
             law,
             arrangement,
             measurement: measurement?,
-            controllers: self.first.controllers.len(),
+            controllers: self.first.controllers,
             tracking_rms: self.tracking.first().and_then(Tracking::rms),
             worst_tracking_rms: self.tracking.iter().filter_map(Tracking::rms).reduce(f64::max),
             saturated_time_s: self.tracking.first().map(|t| t.saturated_s).unwrap_or(0.0),
