@@ -23,7 +23,7 @@ pub enum Adhesion {
 }
 
 /// What μ depends on, evaluated for one wheelset.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct AdhesionAt {
     /// μ (-).
     pub mu: f64,

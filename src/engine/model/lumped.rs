@@ -74,7 +74,7 @@ pub const MAX_AXLES: usize = 8;
 /// The net pull of a lumped vehicle's couplers on it (N, positive forward) with its partials
 /// in the x and v columns of the vehicle ahead, its own, and the vehicle behind's (its own
 /// columns with zero where there is no neighbour, so the Jacobian's pattern is fixed).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Pull {
     /// Net coupler force on the vehicle (N).
     pub force_n: f64,
@@ -109,7 +109,7 @@ impl Pull {
 
 /// A lumped vehicle's axles under load at one (t, y): what [`Lumped::loads`] finds and
 /// [`Lumped::apply`] applies.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Loads {
     /// Each axle's normal load with the chapter-6 load factor (N).
     pub axle_n: [f64; MAX_AXLES],
@@ -162,7 +162,7 @@ pub struct Meeting<'a> {
 
 /// What one axle of a lumped vehicle meets at speed v: μ, the adhesion cap, and the friction
 /// brakes as a force at the rail.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Wheel {
     /// μ under the vehicle with its partials.
     pub mu: AdhesionAt,

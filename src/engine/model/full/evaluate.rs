@@ -79,15 +79,24 @@ impl FullModel {
         }
         // A lumped vehicle's wheel and loads, found by the coupler from the vehicle ahead (which
         // needs its translating mass) and reused for its own forces: the same (t, y) either way.
-        let mut next_state: Option<LumpedState> = None;
+        // Vehicle i's state is in slot i mod 2 and the coupler fills the other one in place: a
+        // state moved in and out of an `Option` was two copies of 400 bytes per wagon per pass
+        // (a sixteenth of a 100-car hybrid stop).
+        let mut slots = [LumpedState::default(), LumpedState::default()];
+        let mut next_found = false;
         for (i, c) in self.cars.iter().enumerate() {
             let at = At { c, np: self.n_pos, y };
+            let [even, odd] = &mut slots;
+            let (st, next) = if i % 2 == 0 { (even, odd) } else { (odd, even) };
             if let Some(l) = &c.lumped {
-                let st = next_state.take().unwrap_or_else(|| self.lumped_state(i, l, t, y));
-                self.lumped_vehicle(&at, l, &st, i, &mut pass);
-                if i + 1 < self.cars.len() {
-                    next_state = self.coupler_to_next(&at, i, Some(st.loads.mass_kg), &mut pass);
+                if !next_found {
+                    self.lumped_state(i, l, t, y, None, st);
                 }
+                self.lumped_vehicle(&at, l, st, i, &mut pass);
+                next_found = match st.behind {
+                    Some(behind) => self.coupler_to_next(&at, i, Some((st.loads.mass_kg, behind)), next, &mut pass),
+                    None => false,
+                };
                 continue;
             }
             let springs = Springs::of(&c.p, self.dist(Target::PrimarySuspension, t));
@@ -105,7 +114,7 @@ impl FullModel {
                 self.grade_and_curves(&at, &mut pass);
             }
             if i + 1 < self.cars.len() {
-                next_state = self.coupler_to_next(&at, i, None, &mut pass);
+                next_found = self.coupler_to_next(&at, i, None, next, &mut pass);
             }
         }
         if let Some(a) = self.audit_off {
@@ -139,16 +148,17 @@ impl FullModel {
         cp
     }
 
-    /// Lumped vehicle i's wheel, its couplers' pull and its axles' loads at (t, y).
-    fn lumped_state(&self, i: usize, l: &Lumped, t: f64, y: &[f64]) -> LumpedState {
+    /// Lumped vehicle i's wheel, its couplers' pull and its axles' loads at (t, y) into `st`,
+    /// `ahead` being the coupler ahead of it where the caller has it already (each coupler is
+    /// found once per pass; three times, it was 5 % of a 100-car hybrid stop).
+    fn lumped_state(&self, i: usize, l: &Lumped, t: f64, y: &[f64], ahead: Option<CouplerForce>, st: &mut LumpedState) {
         let own = self.carbody_cols(i);
         let (x, v) = (y[own.x], y[own.v]);
-        let wheel = l.wheel(&self.scenario, &self.env, t, x, v);
-        let ahead = (i > 0).then(|| (self.coupler(i - 1, t, y), self.carbody_cols(i - 1)));
-        let behind = (i + 1 < self.cars.len()).then(|| (self.coupler(i, t, y), self.carbody_cols(i + 1)));
-        let pull = Pull::new(own, ahead, behind);
-        let loads = l.loads(&self.env, x, v, &wheel, &DynamicBrake::default(), &pull);
-        LumpedState { wheel, pull, loads }
+        st.wheel = l.wheel(&self.scenario, &self.env, t, x, v);
+        let ahead = (i > 0).then(|| (ahead.unwrap_or_else(|| self.coupler(i - 1, t, y)), self.carbody_cols(i - 1)));
+        st.behind = (i + 1 < self.cars.len()).then(|| self.coupler(i, t, y));
+        st.pull = Pull::new(own, ahead, st.behind.map(|cp| (cp, self.carbody_cols(i + 1))));
+        st.loads = l.loads(&self.env, x, v, &st.wheel, &DynamicBrake::default(), &st.pull);
     }
 
     /// A lumped vehicle under hybrid fidelity in state `st`: no dynamic brake (only
@@ -318,30 +328,39 @@ impl FullModel {
     }
 
     /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8), pitching both at h4. A lumped
-    /// vehicle i passes the mass of its [`Loads`]; a lumped vehicle i + 1's state, found for
-    /// its mass, is returned for its own turn.
-    fn coupler_to_next(&self, at: &At, i: usize, lumped_mass_kg: Option<f64>, pass: &mut Pass) -> Option<LumpedState> {
+    /// vehicle i passes the mass of its [`Loads`] and the coupler its state found; a lumped
+    /// vehicle i + 1's state, found for its mass, is left in `next` for its own turn. Whether
+    /// it was.
+    fn coupler_to_next(
+        &self,
+        at: &At,
+        i: usize,
+        lumped: Option<(f64, CouplerForce)>,
+        next_state: &mut LumpedState,
+        pass: &mut Pass,
+    ) -> bool {
         let t = pass.t;
         let next = At { c: &self.cars[i + 1], np: at.np, y: at.y };
-        let cp = self.coupler(i, t, at.y);
+        let cp = match lumped {
+            Some((_, cp)) => cp,
+            None => self.coupler(i, t, at.y),
+        };
         // The coupler pulls a multibody vehicle's carbody and pitches it at h4; a lumped one it
         // pulls whole.
         let mut targets = [(0usize, 0.0); 4];
         let mut n_t = 0;
-        let mut next_state = None;
-        for (side, sign, j) in [(at, -1.0, i), (&next, 1.0, i + 1)] {
+        let mut found = false;
+        for (side, sign) in [(at, -1.0), (&next, 1.0)] {
             let p = &side.c.p;
             match &side.c.lumped {
                 Some(l) => {
-                    let m = match (sign < 0.0, lumped_mass_kg) {
-                        (true, Some(m)) => m,
+                    let m = match lumped {
+                        Some((m, _)) if sign < 0.0 => m,
+                        // Vehicle i + 1 (vehicle i is lumped only with its state given).
                         _ => {
-                            let st = self.lumped_state(j, l, t, at.y);
-                            let m = st.loads.mass_kg;
-                            if sign > 0.0 {
-                                next_state = Some(st);
-                            }
-                            m
+                            self.lumped_state(i + 1, l, t, at.y, Some(cp), next_state);
+                            found = true;
+                            next_state.loads.mass_kg
                         }
                     };
                     targets[n_t] = (side.r(XC), sign / m);
@@ -363,13 +382,17 @@ impl FullModel {
         if let Some(o) = pass.obs() {
             o.coupler_force_n[i] = cp.force_n;
         }
-        next_state
+        found
     }
 }
 
 /// A lumped vehicle's wheel, its couplers' pull and its axles' loads at one (t, y).
+#[derive(Default)]
 struct LumpedState {
     wheel: Wheel,
     pull: Pull,
     loads: Loads,
+    /// The coupler to the vehicle behind, none at the rear: its pull here, and the coupler's
+    /// own forces in [`FullModel::coupler_to_next`].
+    behind: Option<CouplerForce>,
 }
