@@ -18,7 +18,7 @@ use super::forces::Pass;
 use super::Observation;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::pneumatic::Shoe;
-use crate::engine::contact::normalized_creep;
+use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::coupler::CouplerForce;
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
@@ -186,6 +186,8 @@ pub struct Wheel {
     /// tanh(v/ε): how far the Coulomb-like forces (friction brakes, rolling resistance) have
     /// turned on through standstill at this speed, computed once for all three.
     pub coulomb_tanh: f64,
+    /// The vehicle's brake cylinder pressure (kPa), zero without the pneumatic brake.
+    pub cylinder_kpa: f64,
 }
 
 /// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
@@ -397,10 +399,10 @@ impl Lumped {
         }
     }
 
-    /// Shoe retarding force of one wheelset at the rail (N) and d/dv: the wheel rolls, so its
-    /// tread moves at v; smoothed through standstill like the seed's torque.
-    fn shoe(&self, env: &Environment, t: f64, v: f64, th: f64) -> (f64, f64) {
-        let fn_n = env.shoe_normal_n(self.index, t);
+    /// Shoe retarding force of one wheelset at the rail (N) and d/dv under shoe normal force
+    /// `fn_n` (N): the wheel rolls, so its tread moves at v; smoothed through standstill like
+    /// the seed's torque.
+    fn shoe(&self, env: &Environment, fn_n: f64, v: f64, th: f64) -> (f64, f64) {
         if fn_n <= 0.0 {
             return (0.0, 0.0);
         }
@@ -419,7 +421,14 @@ impl Lumped {
         let torque_factor = disturbance::factor(ds, Target::BrakingTorque, t);
         let th = (v / env.eps_coulomb_mps).tanh();
         let (air_nm, dair) = Self::air(s, env, v, th);
-        let (shoe_n, dshoe) = self.shoe(env, t, v, th);
+        // The shoes' normal force as [`Environment::shoe_normal_n`] finds it, from the cylinder
+        // pressure the observation reports too (its exponential, once).
+        let cylinder_kpa = env.cylinder_kpa(self.index, t);
+        let fn_n = match (&env.pneumatic, env.air.get(self.index)) {
+            (Some(_), Some(a)) => a.force_per_kpa_n * cylinder_kpa,
+            _ => 0.0,
+        };
+        let (shoe_n, dshoe) = self.shoe(env, fn_n, v, th);
         // Only a locked axle reads the kinetic μ (its exponential was a tenth of a rigid stop).
         let kinetic = if self.locked.get().iter().any(|&l| l) {
             let (ratio, d_ratio) = env.friction.ratio(v);
@@ -442,6 +451,7 @@ impl Lumped {
             friction_n: air_nm / self.r0_m + shoe_n,
             d_friction: dair / self.r0_m + dshoe,
             coulomb_tanh: th,
+            cylinder_kpa,
         }
     }
 
@@ -637,8 +647,8 @@ impl Lumped {
     }
 
     /// Fills the vehicle's axles, its share of the shoe force and its cylinder pressure in the
-    /// observation, at speed v meeting what `meets` says, the rolling axles' creepage as
-    /// `creepage` says.
+    /// observation, at time t and speed v meeting what `meets` says (found at t: the cylinder
+    /// pressure is its wheel's), the rolling axles' creepage as `creepage` says.
     pub fn observe_axles(
         &self,
         env: &Environment,
@@ -670,8 +680,7 @@ impl Lumped {
             } else if creepage == Creepage::SlidingOnly {
                 0.0
             } else {
-                let wheel = 0.5 * ld.axle_n[q];
-                creepage_for(fnorm, wheel, env.ellipse.creep_stiffness_n(wheel), w.mu.mu)
+                creepage_for(fnorm, 0.5 * ld.axle_n[q], &env.ellipse, w.mu.mu)
             };
             load[q] = ld.axle_n[q];
             speed[q] = v;
@@ -681,8 +690,9 @@ impl Lumped {
             shoe += w.shoe_n.min(cap);
         }
         o.shoe_force_n += shoe;
+        debug_assert_eq!(w.cylinder_kpa.to_bits(), env.cylinder_kpa(i, t).to_bits(), "the wheel is at t");
         if let Some(c) = o.cylinder_kpa.get_mut(i) {
-            *c = env.cylinder_kpa(i, t);
+            *c = w.cylinder_kpa;
         }
     }
 }
@@ -867,15 +877,16 @@ pub struct VehicleForce {
     pub resistance_n: f64,
 }
 
-/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see
-/// [`crate::engine::contact::Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f
-/// inverted, then τ = kξ/(μN) solved for ξ.
-fn creepage_for(fnorm: f64, wheel_load: f64, k: f64, mu: f64) -> f64 {
+/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness k
+/// ([`Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
+/// solved for ξ. The stiffness's cube root only where there is creep: a wagon whose brake has
+/// not applied yet has none (half of the wagons at the propagation's landings).
+fn creepage_for(fnorm: f64, wheel_load: f64, ellipse: &Ellipse, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;
     }
     let tau = tau_for(fnorm);
-    tau * mu * wheel_load / k
+    tau * mu * wheel_load / ellipse.creep_stiffness_n(wheel_load)
 }
 
 /// Kalker's τ at a normalized creep force f (f inverted by Newton's method from below: f is
