@@ -336,6 +336,7 @@ impl Lumped {
     /// loads where axles slide: the deceleration is taken from the rail forces at the static
     /// loads (exact while every axle rolls or every one slides, since the transfers sum to
     /// zero), then each axle's load follows from it ([`Lumped::transfer`]).
+    #[inline(always)]
     pub fn loads(&self, env: &Environment, x: f64, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
         let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, x, v, w, dynb);
         let drivers = self.transfer_drivers(pull.force_n, f0, drag.0, grade.0, m0, spin0);
@@ -411,6 +412,7 @@ impl Lumped {
     }
 
     /// What an axle meets at time t, displacement x and speed v.
+    #[inline(always)]
     pub fn wheel(&self, s: &Scenario, env: &Environment, t: f64, x: f64, v: f64) -> Wheel {
         let mu = env.adhesion.at(t, self.x0_m + x, v);
         // Of the chapter-6 disturbances a lumped vehicle has counterparts for the normal load
@@ -526,6 +528,7 @@ impl Lumped {
     /// [`Lumped::loads`] under the couplers' `pull`: every axle's creep force (carrying the
     /// brakes up to its μN), rolling resistance and drag, and apart from them the grade and
     /// curves, each with its partials in y (`at` its columns). Couplers are the caller's.
+    #[inline(always)]
     pub fn force(
         &self,
         env: &Environment,
@@ -534,6 +537,25 @@ impl Lumped {
         dynb: &DynamicBrake,
         pull: &Pull,
         ld: &Loads,
+    ) -> VehicleForce {
+        self.force_with(env, at, w, dynb, pull, ld, true)
+    }
+
+    /// [`Lumped::force`], its partials zero unless `partials`: a pass without a Jacobian (three
+    /// of four in a hybrid stop) needs the forces only. The forces are the same expressions
+    /// either way. Always inlined, so that each call's constant `partials` removes the code it
+    /// turns off.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn force_with(
+        &self,
+        env: &Environment,
+        at: Cols,
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        pull: &Pull,
+        ld: &Loads,
+        partials: bool,
     ) -> VehicleForce {
         let demand = ld.demand_n;
         let sg = demand.signum();
@@ -576,10 +598,12 @@ impl Lumped {
             [d_demand[0] + dfrr, d_demand[1], d_demand[2]]
         };
         let mut d = [0.0; 9];
-        d[0] = rolling * d_demand[0] + sg * dmu_n[0] + k * dfrr + dfd;
-        d[1] = rolling * d_demand[1] + sg * dmu_n[1];
-        d[2] = rolling * d_demand[2];
-        if n_slide > 0.0 {
+        if partials {
+            d[0] = rolling * d_demand[0] + sg * dmu_n[0] + k * dfrr + dfd;
+            d[1] = rolling * d_demand[1] + sg * dmu_n[1];
+            d[2] = rolling * d_demand[2];
+        }
+        if partials && n_slide > 0.0 {
             let dgrade = ld.grade.1;
             let spin0 = if ld.slides0 { 0.0 } else { self.spin_mass_kg };
             let mut da0 = [0.0; 9];
@@ -628,7 +652,11 @@ impl Lumped {
         let Meeting { wheel: w, dynb, pull, loads: ld } = meets;
         let v = y[at.v];
         let m = ld.mass_kg;
-        let f = self.force(env, at, w, dynb, pull, ld);
+        let f = if pass.sink.jac.is_some() {
+            self.force_with(env, at, w, dynb, pull, ld, true)
+        } else {
+            self.force_with(env, at, w, dynb, pull, ld, false)
+        };
         let Pass { sink, power, .. } = pass;
         sink.apply(&[(at.row, -1.0 / m)], f.rail_n, &f.rail_partials);
         // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
