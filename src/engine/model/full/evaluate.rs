@@ -133,6 +133,7 @@ impl FullModel {
     }
 
     /// Coupler from carbody i to carbody i + 1 (eq 3.7/3.8) with the chapter-6 factor.
+    #[inline(always)]
     fn coupler(&self, i: usize, t: f64, y: &[f64]) -> CouplerForce {
         let (a, b) = (self.carbody_cols(i), self.carbody_cols(i + 1));
         let mut cp = self.env.coupler.force(y[a.x] - y[b.x], y[a.v] - y[b.v]);
