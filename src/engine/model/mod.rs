@@ -11,7 +11,7 @@ pub mod rigid;
 mod step_end;
 pub mod tracking;
 
-pub(crate) use step_end::StepEndObservation;
+pub(crate) use step_end::{ObservedRates, StepEndObservation};
 
 use super::solver::System;
 use crate::engine::control::MeasurementKind;

@@ -120,6 +120,7 @@ impl FullModel {
             scenario: s.clone(),
             momentum,
             step_end: Default::default(),
+            observed: Default::default(),
         }
     }
 }

@@ -30,7 +30,7 @@ mod tests;
 use super::environment::Environment;
 use super::lumped::Lumped;
 use super::ControllerObservation;
-use super::StepEndObservation;
+use super::{ObservedRates, StepEndObservation};
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::contact::CreepForce;
 use crate::engine::control::calibration::CalibrationCurve;
@@ -202,6 +202,8 @@ pub struct FullModel {
     momentum: Vec<(usize, f64)>,
     /// What the last evaluation at a step's end observed, for the observer's reading.
     step_end: StepEndObservation,
+    /// The rates of the last observation's own evaluation, for the solver's reading.
+    observed: ObservedRates,
 }
 
 impl FullModel {

@@ -18,6 +18,9 @@ impl System for FullModel {
         &self.rate
     }
     fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+        if jac.is_none() && self.observed.take(t, y, dudt) {
+            return;
+        }
         dudt.iter_mut().for_each(|v| *v = 0.0);
         let mut sink = Sink { dudt, jac };
         self.evaluate(t, y, &mut sink, None);
@@ -174,9 +177,15 @@ impl FullModel {
 
 impl TrainModel for FullModel {
     fn accept_step(&self, o: &Observation) -> bool {
-        self.cars.iter().filter_map(|c| c.lumped.as_ref()).fold(false, |changed, l| l.accept(o) | changed)
+        let changed =
+            self.cars.iter().filter_map(|c| c.lumped.as_ref()).fold(false, |changed, l| l.accept(o) | changed);
+        if changed {
+            self.observed.forget();
+        }
+        changed
     }
     fn initial_state(&self) -> Vec<f64> {
+        self.observed.forget();
         self.cars.iter().filter_map(|c| c.lumped.as_ref()).for_each(|l| l.reset());
         let v0 = self.scenario.initial_speed_mps;
         let mut y = vec![0.0; self.n];
@@ -224,6 +233,7 @@ impl TrainModel for FullModel {
             let mut scratch = vec![0.0; self.n - self.n_pos];
             let mut sink = Sink { dudt: &mut scratch, jac: None };
             self.evaluate(t, y, &mut sink, Some(o));
+            self.observed.keep(t, y, &scratch);
         }
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
