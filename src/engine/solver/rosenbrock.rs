@@ -178,8 +178,8 @@ fn eval_full(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64
     sys.eval(t, y, position_rates(rate, y, out), jac);
 }
 
-/// [`eval_full`] through [`System::eval_at_step_end`]: at a step's end, where the observer
-/// reads an accepted step.
+/// [`eval_full`] through [`System::eval_at_step_end`]: at a step's end (or a landing's left
+/// limit), where the observer reads an accepted step.
 fn eval_full_at_end(sys: &dyn System, rate: &[usize], t: f64, y: &[f64], out: &mut [f64], jac: Option<&mut Jacobian>) {
     sys.eval_at_step_end(t, y, position_rates(rate, y, out), jac);
 }
@@ -259,9 +259,12 @@ impl Method<'_> {
             *yn = yi + h * *k;
         }
         // F2 at the end; at a breakpoint take the left limit so the estimate sees one segment.
-        // Off a landing this is the point the observer reads if the step is accepted.
+        // This is the point the observer reads if the step is accepted: off a landing its end,
+        // on one the left limit, which it reads first (its own time for it, a share of the
+        // step before the end, has these bits wherever t + h lands exactly on the breakpoint;
+        // where not, the observer evaluates there itself).
         if landing {
-            self.eval_full(left_of_end(t, h), ynew, f2, None);
+            eval_full_at_end(self.sys, &self.rate, left_of_end(t, h), ynew, f2, None);
         } else if let Some(j) = jac_end {
             j.begin();
             eval_full_at_end(self.sys, &self.rate, t + h, ynew, f2, Some(&mut *j));
