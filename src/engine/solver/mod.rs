@@ -74,6 +74,21 @@ impl Jacobian {
         self.cursor = end;
     }
 
+    /// Takes the entries of `other`, an evaluation of the same system at the same point, as
+    /// this evaluation's (between [`Self::begin`] and [`Self::finish`]): the same sequence of
+    /// entries, so the same pattern, copied rather than evaluated again.
+    pub fn copy_entries_from(&mut self, other: &Jacobian) {
+        if self.recorded {
+            debug_assert!(self.rows == other.rows && self.cols == other.cols, "another pattern");
+            self.vals.copy_from_slice(&other.vals);
+        } else {
+            self.rows.clone_from(&other.rows);
+            self.cols.clone_from(&other.cols);
+            self.vals.clone_from(&other.vals);
+        }
+        self.cursor = self.vals.len();
+    }
+
     /// The first evaluation's [`Self::add`]: kept out of line, since every other call takes
     /// the recorded branch and the pushes would otherwise be inlined at each of them.
     #[cold]

@@ -17,8 +17,8 @@ impl System for FullModel {
     fn rate_index(&self) -> &[usize] {
         &self.rate
     }
-    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
-        if jac.is_none() && self.observed.take(t, y, dudt) {
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], mut jac: Option<&mut Jacobian>) {
+        if self.observed.take(t, y, dudt, jac.as_deref_mut()) {
             return;
         }
         dudt.iter_mut().for_each(|v| *v = 0.0);
@@ -230,10 +230,13 @@ impl TrainModel for FullModel {
         let seen = self.step_end.take(t, y, o);
         if !seen {
             self.prepare_observation(o);
-            let mut scratch = vec![0.0; self.n - self.n_pos];
-            let mut sink = Sink { dudt: &mut scratch, jac: None };
-            self.evaluate(t, y, &mut sink, Some(o));
-            self.observed.keep(t, y, &scratch);
+            // At the state of the observation just read but another time: a landing's right
+            // side, where the solver next asks for the rates and the Jacobian. The pass makes
+            // the Jacobian too (a trace sample, elsewhere, does not pay for one).
+            let with_jacobian = self.step_end.read_at(y);
+            self.observed.fill(t, y, self.n - self.n_pos, with_jacobian, |dudt, jac| {
+                self.evaluate(t, y, &mut Sink { dudt, jac }, Some(o));
+            });
         }
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
