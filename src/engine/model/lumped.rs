@@ -541,8 +541,8 @@ impl Lumped {
         self.force_with(env, at, w, dynb, pull, ld, true)
     }
 
-    /// [`Lumped::force`], its partials zero unless `partials`: a pass without a Jacobian (three
-    /// of four in a hybrid stop) needs the forces only. The forces are the same expressions
+    /// [`Lumped::force`], its partials zero unless `partials`: a pass without a Jacobian (most
+    /// of a hybrid stop's) needs the forces only. The forces are the same expressions
     /// either way. Always inlined, so that each call's constant `partials` removes the code it
     /// turns off.
     #[allow(clippy::too_many_arguments)]
@@ -908,7 +908,8 @@ pub struct VehicleForce {
 /// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness k
 /// ([`Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
 /// solved for ξ. The stiffness's cube root only where there is creep: a wagon whose brake has
-/// not applied yet has none (half of the wagons at the propagation's landings).
+/// not applied yet has none (the wagons behind the onset landed on, at each landing of the
+/// propagation: a third of a 100-car hybrid stop's cube roots).
 fn creepage_for(fnorm: f64, wheel_load: f64, ellipse: &Ellipse, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;

@@ -58,8 +58,8 @@ impl StepEndObservation {
 /// observation of its own (where the observer reads a point no step ended on with its pass:
 /// a landing's right side, trace samples), kept for the solver. After a landing the solver
 /// asks for the rates on the breakpoint's right side, then for the Jacobian there, at the
-/// point the observer has just read: one pass served three times (about 8 % of a 100-car
-/// hybrid stop, a hundred landings on the wagons' brake onsets).
+/// point the observer has just read: one pass served three times (7 % of a 100-car hybrid
+/// stop's instructions, a hundred landings on the wagons' brake onsets).
 #[derive(Default)]
 pub(crate) struct ObservedRates(RefCell<KeptRates>);
 

@@ -81,7 +81,7 @@ impl FullModel {
         // needs its translating mass) and reused for its own forces: the same (t, y) either way.
         // Vehicle i's state is in slot i mod 2 and the coupler fills the other one in place: a
         // state moved in and out of an `Option` was two copies of 400 bytes per wagon per pass
-        // (a sixteenth of a 100-car hybrid stop).
+        // (4 % of a 100-car hybrid stop's instructions).
         let mut slots = [LumpedState::default(), LumpedState::default()];
         let mut next_found = false;
         for (i, c) in self.cars.iter().enumerate() {
@@ -151,7 +151,7 @@ impl FullModel {
 
     /// Lumped vehicle i's wheel, its couplers' pull and its axles' loads at (t, y) into `st`,
     /// `ahead` being the coupler ahead of it where the caller has it already (each coupler is
-    /// found once per pass; three times, it was 5 % of a 100-car hybrid stop).
+    /// found once per pass; three times, it was 6 % of a 100-car hybrid stop's instructions).
     fn lumped_state(&self, i: usize, l: &Lumped, t: f64, y: &[f64], ahead: Option<CouplerForce>, st: &mut LumpedState) {
         let own = self.carbody_cols(i);
         let (x, v) = (y[own.x], y[own.v]);
