@@ -18,7 +18,7 @@ use super::forces::Pass;
 use super::Observation;
 use crate::engine::adhesion::AdhesionAt;
 use crate::engine::brakes::pneumatic::Shoe;
-use crate::engine::contact::normalized_creep;
+use crate::engine::contact::{normalized_creep, Ellipse};
 use crate::engine::coupler::CouplerForce;
 use crate::engine::disturbance::{self, Target};
 use crate::engine::scenario::{Scenario, GRAVITY_MPS2};
@@ -74,7 +74,7 @@ pub const MAX_AXLES: usize = 8;
 /// The net pull of a lumped vehicle's couplers on it (N, positive forward) with its partials
 /// in the x and v columns of the vehicle ahead, its own, and the vehicle behind's (its own
 /// columns with zero where there is no neighbour, so the Jacobian's pattern is fixed).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Pull {
     /// Net coupler force on the vehicle (N).
     pub force_n: f64,
@@ -109,7 +109,7 @@ impl Pull {
 
 /// A lumped vehicle's axles under load at one (t, y): what [`Lumped::loads`] finds and
 /// [`Lumped::apply`] applies.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Loads {
     /// Each axle's normal load with the chapter-6 load factor (N).
     pub axle_n: [f64; MAX_AXLES],
@@ -162,7 +162,7 @@ pub struct Meeting<'a> {
 
 /// What one axle of a lumped vehicle meets at speed v: μ, the adhesion cap, and the friction
 /// brakes as a force at the rail.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Wheel {
     /// μ under the vehicle with its partials.
     pub mu: AdhesionAt,
@@ -190,6 +190,8 @@ pub struct Wheel {
     /// track: looked up once for the static estimate that the rigid model asks three times
     /// per evaluation of a locomotive.
     pub grade: (f64, f64),
+    /// The vehicle's brake cylinder pressure (kPa), zero without the pneumatic brake.
+    pub cylinder_kpa: f64,
 }
 
 /// A dynamic brake per axle as a force at the rail (N) with its partials in v, x and one more
@@ -337,6 +339,7 @@ impl Lumped {
     /// loads where axles slide: the deceleration is taken from the rail forces at the static
     /// loads (exact while every axle rolls or every one slides, since the transfers sum to
     /// zero), then each axle's load follows from it ([`Lumped::transfer`]).
+    #[inline(always)]
     pub fn loads(&self, env: &Environment, v: f64, w: &Wheel, dynb: &DynamicBrake, pull: &Pull) -> Loads {
         let StaticEstimate { demand, slides0, frr, drag, grade, f0, m0, spin0 } = self.estimate(env, v, w, dynb);
         let drivers = self.transfer_drivers(pull.force_n, f0, drag.0, grade.0, m0, spin0);
@@ -400,10 +403,10 @@ impl Lumped {
         }
     }
 
-    /// Shoe retarding force of one wheelset at the rail (N) and d/dv: the wheel rolls, so its
-    /// tread moves at v; smoothed through standstill like the seed's torque.
-    fn shoe(&self, env: &Environment, t: f64, v: f64, th: f64) -> (f64, f64) {
-        let fn_n = env.shoe_normal_n(self.index, t);
+    /// Shoe retarding force of one wheelset at the rail (N) and d/dv under shoe normal force
+    /// `fn_n` (N): the wheel rolls, so its tread moves at v; smoothed through standstill like
+    /// the seed's torque.
+    fn shoe(&self, env: &Environment, fn_n: f64, v: f64, th: f64) -> (f64, f64) {
         if fn_n <= 0.0 {
             return (0.0, 0.0);
         }
@@ -412,6 +415,7 @@ impl Lumped {
     }
 
     /// What an axle meets at time t, displacement x and speed v.
+    #[inline(always)]
     pub fn wheel(&self, s: &Scenario, env: &Environment, t: f64, x: f64, v: f64) -> Wheel {
         let mu = env.adhesion.at(t, self.x0_m + x, v);
         // Of the chapter-6 disturbances a lumped vehicle has counterparts for the normal load
@@ -422,7 +426,14 @@ impl Lumped {
         let torque_factor = disturbance::factor(ds, Target::BrakingTorque, t);
         let th = (v / env.eps_coulomb_mps).tanh();
         let (air_nm, dair) = Self::air(s, env, v, th);
-        let (shoe_n, dshoe) = self.shoe(env, t, v, th);
+        // The shoes' normal force as [`Environment::shoe_normal_n`] finds it, from the cylinder
+        // pressure the observation reports too (its exponential, once).
+        let cylinder_kpa = env.cylinder_kpa(self.index, t);
+        let fn_n = match (&env.pneumatic, env.air.get(self.index)) {
+            (Some(_), Some(a)) => a.force_per_kpa_n * cylinder_kpa,
+            _ => 0.0,
+        };
+        let (shoe_n, dshoe) = self.shoe(env, fn_n, v, th);
         // Only a locked axle reads the kinetic μ (its exponential was a tenth of a rigid stop).
         let kinetic = if self.locked.get().iter().any(|&l| l) {
             let (ratio, d_ratio) = env.friction.ratio(v);
@@ -446,6 +457,7 @@ impl Lumped {
             d_friction: dair / self.r0_m + dshoe,
             coulomb_tanh: th,
             grade: if env.level { (0.0, 0.0) } else { env.track.force_at(self.x0_m + x, self.mass_kg, GRAVITY_MPS2) },
+            cylinder_kpa,
         }
     }
 
@@ -520,6 +532,7 @@ impl Lumped {
     /// [`Lumped::loads`] under the couplers' `pull`: every axle's creep force (carrying the
     /// brakes up to its μN), rolling resistance and drag, and apart from them the grade and
     /// curves, each with its partials in y (`at` its columns). Couplers are the caller's.
+    #[inline(always)]
     pub fn force(
         &self,
         env: &Environment,
@@ -528,6 +541,25 @@ impl Lumped {
         dynb: &DynamicBrake,
         pull: &Pull,
         ld: &Loads,
+    ) -> VehicleForce {
+        self.force_with(env, at, w, dynb, pull, ld, true)
+    }
+
+    /// [`Lumped::force`], its partials zero unless `partials`: a pass without a Jacobian (most
+    /// of a hybrid stop's) needs the forces only. The forces are the same expressions
+    /// either way. Always inlined, so that each call's constant `partials` removes the code it
+    /// turns off.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn force_with(
+        &self,
+        env: &Environment,
+        at: Cols,
+        w: &Wheel,
+        dynb: &DynamicBrake,
+        pull: &Pull,
+        ld: &Loads,
+        partials: bool,
     ) -> VehicleForce {
         let demand = ld.demand_n;
         let sg = demand.signum();
@@ -570,10 +602,12 @@ impl Lumped {
             [d_demand[0] + dfrr, d_demand[1], d_demand[2]]
         };
         let mut d = [0.0; 9];
-        d[0] = rolling * d_demand[0] + sg * dmu_n[0] + k * dfrr + dfd;
-        d[1] = rolling * d_demand[1] + sg * dmu_n[1];
-        d[2] = rolling * d_demand[2];
-        if n_slide > 0.0 {
+        if partials {
+            d[0] = rolling * d_demand[0] + sg * dmu_n[0] + k * dfrr + dfd;
+            d[1] = rolling * d_demand[1] + sg * dmu_n[1];
+            d[2] = rolling * d_demand[2];
+        }
+        if partials && n_slide > 0.0 {
             let dgrade = ld.grade.1;
             let spin0 = if ld.slides0 { 0.0 } else { self.spin_mass_kg };
             let mut da0 = [0.0; 9];
@@ -622,7 +656,11 @@ impl Lumped {
         let Meeting { wheel: w, dynb, pull, loads: ld } = meets;
         let v = y[at.v];
         let m = ld.mass_kg;
-        let f = self.force(env, at, w, dynb, pull, ld);
+        let f = if pass.sink.jac.is_some() {
+            self.force_with(env, at, w, dynb, pull, ld, true)
+        } else {
+            self.force_with(env, at, w, dynb, pull, ld, false)
+        };
         let Pass { sink, power, .. } = pass;
         sink.apply(&[(at.row, -1.0 / m)], f.rail_n, &f.rail_partials);
         // A rolling wheel's creep work is the brakes' (quasi-static spin, no micro-slip); a
@@ -641,8 +679,8 @@ impl Lumped {
     }
 
     /// Fills the vehicle's axles, its share of the shoe force and its cylinder pressure in the
-    /// observation, at speed v meeting what `meets` says, the rolling axles' creepage as
-    /// `creepage` says.
+    /// observation, at time t and speed v meeting what `meets` says (found at t: the cylinder
+    /// pressure is its wheel's), the rolling axles' creepage as `creepage` says.
     pub fn observe_axles(
         &self,
         env: &Environment,
@@ -674,8 +712,7 @@ impl Lumped {
             } else if creepage == Creepage::SlidingOnly {
                 0.0
             } else {
-                let wheel = 0.5 * ld.axle_n[q];
-                creepage_for(fnorm, wheel, env.ellipse.creep_stiffness_n(wheel), w.mu.mu)
+                creepage_for(fnorm, 0.5 * ld.axle_n[q], &env.ellipse, w.mu.mu)
             };
             load[q] = ld.axle_n[q];
             speed[q] = v;
@@ -685,8 +722,9 @@ impl Lumped {
             shoe += w.shoe_n.min(cap);
         }
         o.shoe_force_n += shoe;
+        debug_assert_eq!(w.cylinder_kpa.to_bits(), env.cylinder_kpa(i, t).to_bits(), "the wheel is at t");
         if let Some(c) = o.cylinder_kpa.get_mut(i) {
-            *c = env.cylinder_kpa(i, t);
+            *c = w.cylinder_kpa;
         }
     }
 }
@@ -950,15 +988,17 @@ pub struct VehicleForce {
     pub resistance_n: f64,
 }
 
-/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness `k` (see
-/// [`crate::engine::contact::Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f
-/// inverted, then τ = kξ/(μN) solved for ξ.
-fn creepage_for(fnorm: f64, wheel_load: f64, k: f64, mu: f64) -> f64 {
+/// Creepage that gives a normalized creep force `fnorm` on a wheel of creep stiffness k
+/// ([`Ellipse::creep_stiffness_n`]) under `wheel_load`: Kalker's f inverted, then τ = kξ/(μN)
+/// solved for ξ. The stiffness's cube root only where there is creep: a wagon whose brake has
+/// not applied yet has none (the wagons behind the onset landed on, at each landing of the
+/// propagation: a third of a 100-car hybrid stop's cube roots).
+fn creepage_for(fnorm: f64, wheel_load: f64, ellipse: &Ellipse, mu: f64) -> f64 {
     if fnorm <= 0.0 {
         return 0.0;
     }
     let tau = tau_for(fnorm);
-    tau * mu * wheel_load / k
+    tau * mu * wheel_load / ellipse.creep_stiffness_n(wheel_load)
 }
 
 /// Kalker's τ at a normalized creep force f (f inverted by Newton's method from below: f is

@@ -17,7 +17,10 @@ impl System for FullModel {
     fn rate_index(&self) -> &[usize] {
         &self.rate
     }
-    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], jac: Option<&mut Jacobian>) {
+    fn eval(&self, t: f64, y: &[f64], dudt: &mut [f64], mut jac: Option<&mut Jacobian>) {
+        if self.observed.take(t, y, dudt, jac.as_deref_mut()) {
+            return;
+        }
         dudt.iter_mut().for_each(|v| *v = 0.0);
         let mut sink = Sink { dudt, jac };
         self.evaluate(t, y, &mut sink, None);
@@ -174,9 +177,15 @@ impl FullModel {
 
 impl TrainModel for FullModel {
     fn accept_step(&self, o: &Observation) -> bool {
-        self.cars.iter().filter_map(|c| c.lumped.as_ref()).fold(false, |changed, l| l.accept(o) | changed)
+        let changed =
+            self.cars.iter().filter_map(|c| c.lumped.as_ref()).fold(false, |changed, l| l.accept(o) | changed);
+        if changed {
+            self.observed.forget();
+        }
+        changed
     }
     fn initial_state(&self) -> Vec<f64> {
+        self.observed.forget();
         self.cars.iter().filter_map(|c| c.lumped.as_ref()).for_each(|l| l.reset());
         let v0 = self.scenario.initial_speed_mps;
         let mut y = vec![0.0; self.n];
@@ -221,9 +230,13 @@ impl TrainModel for FullModel {
         let seen = self.step_end.take(t, y, o);
         if !seen {
             self.prepare_observation(o);
-            let mut scratch = vec![0.0; self.n - self.n_pos];
-            let mut sink = Sink { dudt: &mut scratch, jac: None };
-            self.evaluate(t, y, &mut sink, Some(o));
+            // At the state of the observation just read but another time: a landing's right
+            // side, where the solver next asks for the rates and the Jacobian. The pass makes
+            // the Jacobian too (a trace sample, elsewhere, does not pay for one).
+            let with_jacobian = self.step_end.read_at(y);
+            self.observed.fill(t, y, self.n - self.n_pos, with_jacobian, |dudt, jac| {
+                self.evaluate(t, y, &mut Sink { dudt, jac }, Some(o));
+            });
         }
         o.front_position_m = y[self.front_position_index()];
         o.mean_speed_mps = self.momentum.iter().map(|&(i, w)| w * y[i]).sum();
