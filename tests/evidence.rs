@@ -45,12 +45,14 @@ fn the_stand_ins_stated_give_model_m5s_numbers_to_the_bit() {
     // Measured with model m5 (commit 98bc5a6's binary, `ptc-brake predict`), printed as the
     // shortest decimals that read back to the same bits; re-measured once the reduced model's
     // locomotives stopped pulling with the dynamic brake off (model/tracking.rs: its smooth
-    // minimum with a zero limit dipped below zero), which moved these stops 12 cm shorter.
+    // minimum with a zero limit dipped below zero), which moved these stops 12 cm shorter, and
+    // again once a locomotive without its dynamic brake carried no controller (model m9: its
+    // reference model had acted on nothing and only shaped the steps), 2 mm.
     let standin = json!({"net_braking_ratio": STAND_IN_LOADED_NBR, "rigging_efficiency": STAND_IN_RIGGING_EFFICIENCY});
     let mut em = train(100, 55.0, json!({"application": "emergency"}), standin.clone());
     // The speed m5 was run at (88.514 km/h, 55 mph to the metre per hour).
     em["initial_speed_kmh"] = json!(88.514);
-    assert_eq!(stop(&em), (865.7979295445691, 60.989356958168976), "the issue's train, emergency");
+    assert_eq!(stop(&em), (865.7961885267748, 60.9893716219645), "the issue's train, emergency");
     // Loaded and empty cars together, full service: the empty car's stand-in was 0.25.
     let mut mixed = train(60, 55.0, json!({"application": "full_service"}), standin);
     mixed["initial_speed_kmh"] = json!(88.514);
@@ -58,7 +60,7 @@ fn the_stand_ins_stated_give_model_m5s_numbers_to_the_bit() {
         "preset": "covered_hopper_empty", "count": 40,
         "brake": {"net_braking_ratio": STAND_IN_EMPTY_NBR, "rigging_efficiency": STAND_IN_RIGGING_EFFICIENCY}
     }));
-    assert_eq!(stop(&mixed), (973.7713982358875, 64.98548681575656), "60 loaded + 40 empty, full service");
+    assert_eq!(stop(&mixed), (973.7692579546623, 64.98541843067521), "60 loaded + 40 empty, full service");
     // And the sourced defaults do move it: the force side is weaker.
     assert!(stop(&train(100, 55.0, json!({"application": "emergency"}), json!({}))).0 > 1.3 * 865.9);
 }

@@ -8,7 +8,7 @@
 use super::environment::Environment;
 use super::forces::{Pass, Sink};
 use super::lumped::{Cols, Lumped, Meeting, Pull};
-use super::tracking::{Braked, RefCols, References, TrackingBrakes};
+use super::tracking::{Braked, RefCols, TrackingBrakes};
 use super::{Observation, StepEndObservation, TrainModel, WorkTerms};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::control::{MracParams, PidParams};
@@ -42,7 +42,7 @@ impl ReducedModel {
     pub fn new(s: &Scenario) -> Self {
         let n = s.vehicles.len();
         let env = Environment::new(s);
-        let tracking = TrackingBrakes::new(s, &env.ellipse, References::EveryLocomotive);
+        let tracking = TrackingBrakes::new(s, &env.ellipse);
         let n_ctrl = tracking.n_ctrl();
         let np = n + n_ctrl;
         let total: f64 = s.vehicles.iter().map(|v| v.total_mass_kg()).sum();

@@ -24,7 +24,7 @@
 use super::environment::Environment;
 use super::forces::Sink;
 use super::lumped::{Alike, Cols, Creepage, DynamicBrake, Lumped, Meeting, VehicleForce, Wheel};
-use super::tracking::{Braked, RefCols, References, TrackingBrakes};
+use super::tracking::{Braked, RefCols, TrackingBrakes};
 use super::{Observation, TrainModel};
 use crate::engine::adhesion::Adhesion;
 use crate::engine::brakes::pneumatic::Shoe;
@@ -235,7 +235,7 @@ impl RigidModel {
     /// friction depends on its block force) evaluated one by one.
     pub fn new(s: &Scenario, single: &[usize]) -> Self {
         let env = Environment::new(s);
-        let tracking = TrackingBrakes::new(s, &env.ellipse, References::WhereCredited);
+        let tracking = TrackingBrakes::new(s, &env.ellipse);
         let n_ctrl = tracking.n_ctrl();
         let np = 1 + n_ctrl;
         let lumped: Vec<Lumped> = s

@@ -58,21 +58,11 @@ pub struct TrackingBrakes {
     reading: Vec<Option<Reading>>,
 }
 
-/// Which locomotives under a closed-loop controller carry a reference model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum References {
-    /// Every one, as the multibody locomotive carries its controller (the reduced model).
-    EveryLocomotive,
-    /// Only where the dynamic brake is credited: without it a reference model acts on
-    /// nothing, and its states only held the step size down (154 steps against 97 for a
-    /// 100-car rigid stop in full service, the same stop within 1e-5).
-    WhereCredited,
-}
-
 impl TrackingBrakes {
-    /// The locomotives' brakes of a scenario whose contact ellipse is `ellipse`, with
-    /// reference models as `references` says.
-    pub fn new(s: &Scenario, ellipse: &Ellipse, references: References) -> Self {
+    /// The locomotives' brakes of a scenario whose contact ellipse is `ellipse`: a reference
+    /// model for each locomotive under a closed-loop controller that has a motor to command
+    /// ([`crate::engine::scenario::Braking::controls_motors`]).
+    pub fn new(s: &Scenario, ellipse: &Ellipse) -> Self {
         // A PID is reduced like the MRAC, to ideal tracking of its target: a reference model
         // with the same u_c(v) (its target is r itself, so the model's lag is the only
         // difference, well inside the 2 % the reduction is held to).
@@ -86,8 +76,8 @@ impl TrackingBrakes {
             .vehicles
             .iter()
             .map(|v| {
-                let credited = s.braking.dynamic_brake || references == References::EveryLocomotive;
-                (mrac.is_some() && v.kind == VehicleKind::Locomotive && credited).then(|| {
+                let controlled = mrac.is_some() && s.braking.controls_motors();
+                (controlled && v.kind == VehicleKind::Locomotive).then(|| {
                     n_ctrl += 1;
                     n_ctrl - 1
                 })

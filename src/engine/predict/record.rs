@@ -394,6 +394,10 @@ impl Recorder {
             Control::Pid(p) => (ControlLaw::Pid, p.arrangement),
             Control::Notch { .. } | Control::TorqueRamp { .. } => return None,
         };
+        if self.first.controllers == 0 {
+            // No motor to command (`Braking::controls_motors`): no controller ran.
+            return None;
+        }
         Some(ControllerReport {
             law,
             arrangement,

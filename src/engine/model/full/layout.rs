@@ -41,7 +41,7 @@ impl FullModel {
             Control::Pid(p) => Some(Law::Pid(p.clone())),
             Control::Notch { .. } | Control::TorqueRamp { .. } => None,
         };
-        if let Some(m) = &law {
+        if let Some(m) = law.as_ref().filter(|_| s.braking.controls_motors()) {
             for (i, c) in cars.iter_mut().enumerate() {
                 if c.p.kind != VehicleKind::Locomotive {
                     continue;
@@ -100,6 +100,14 @@ impl FullModel {
                 momentum.push((base + xw(q), c.p.wheelset_mass_kg / total));
             }
         }
+        let mut env = Environment::new(s);
+        // The lumped wagons' air-brake onsets are stepped over, as the rigid group's are: each
+        // is a kink in one wagon's brake force among a hundred, which the error control handles,
+        // and landing on every one was 39 % of a 100-car hybrid stop's steps. The multibody
+        // vehicles' onsets are landed on.
+        let multibody = cars.iter().enumerate().filter(|(_, c)| c.lumped.is_none());
+        let onsets = multibody.filter_map(|(i, _)| env.air.get(i)).map(|a| a.onset_s).filter(|t| t.is_finite());
+        env.breakpoints = Environment::breakpoints(s, onsets.collect());
         Self {
             cars,
             ctrls,
@@ -116,7 +124,7 @@ impl FullModel {
                 }
                 _ => None,
             },
-            env: Environment::new(s),
+            env,
             scenario: s.clone(),
             momentum,
             step_end: Default::default(),
