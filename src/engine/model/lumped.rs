@@ -709,7 +709,7 @@ impl Lumped {
             nc[q] = fnorm;
             cr[q] = if fnorm >= 1.0 {
                 1.0
-            } else if creepage == Creepage::SlidingOnly {
+            } else if !creepage.read(0.5 * ld.axle_n[q], w.mu.mu, &env.ellipse) {
                 0.0
             } else {
                 creepage_for(fnorm, 0.5 * ld.axle_n[q], &env.ellipse, w.mu.mu)
@@ -959,7 +959,7 @@ impl Lumped {
 }
 
 /// What an observation reports as a rolling axle's creepage.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Creepage {
     /// The creepage Kalker's law gives its normalized creep force at its load.
     Kalker,
@@ -967,6 +967,26 @@ pub enum Creepage {
     /// wherever it sums them (one that slides is evaluated on its own): their creepage is a
     /// statistic only, and inverting Kalker's law per axle per step was half of a 100-car run.
     SlidingOnly,
+    /// Kalker's where it could exceed this lock-up creepage (the lock-up verdict's threshold,
+    /// `ModelOptions::lockup_creepage`), 0 elsewhere: for a run that reads it for that verdict
+    /// alone (a distance-only run). ξ = τμN/k(N) with τ ≤ 1 and k = K·N^(2/3) is at most
+    /// μN^(1/3)/K, so it can exceed ξ_lock only where μ³N > (ξ_lock·K)³.
+    BeyondLockup(f64),
+}
+
+impl Creepage {
+    /// Whether a rolling axle under `wheel_load_n` on `mu` needs its creepage read.
+    #[inline(always)]
+    fn read(self, wheel_load_n: f64, mu: f64, ellipse: &Ellipse) -> bool {
+        match self {
+            Creepage::Kalker => true,
+            Creepage::SlidingOnly => false,
+            // Half the bound's cube, a margin far beyond the rounding of either side.
+            Creepage::BeyondLockup(lock) => {
+                mu * mu * mu * wheel_load_n > 0.5 * (lock * ellipse.creep_stiffness_per_load23).powi(3)
+            }
+        }
+    }
 }
 
 /// A lumped vehicle's own forces at one (t, y) ([`Lumped::force`]), positive retarding.

@@ -590,7 +590,11 @@ impl TrainModel for RigidModel {
             let pull = l.quasi_static_pull(&self.env, v, &w, &dynb, a, at);
             let ld = l.loads(&self.env, v, &w, &dynb, &pull);
             let f = l.force(&self.env, at, &w, &dynb, &pull, &ld);
-            let creepage = if alone { Creepage::Kalker } else { Creepage::SlidingOnly };
+            let creepage = match (alone, distance_only) {
+                (true, false) => Creepage::Kalker,
+                (true, true) => Creepage::BeyondLockup(self.scenario.model.lockup_creepage),
+                (false, _) => Creepage::SlidingOnly,
+            };
             let meets = Meeting { wheel: &w, dynb: &dynb, pull: &pull, loads: &ld };
             l.observe_axles(&self.env, t, v, meets, creepage, o);
             if !distance_only {
