@@ -16,23 +16,85 @@ pub(crate) use step_end::{ObservedRates, StepEndObservation};
 use super::solver::System;
 use crate::engine::control::MeasurementKind;
 
+/// One number per axle, vehicle by vehicle, front first, in one allocation: `rows[i]` is
+/// vehicle i's axles. A consist's observation has seven of them, and as a vector per vehicle
+/// they were 700 allocations per run for 100 cars, a sixth of a distance-only rigid stop.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PerAxle<T = f64> {
+    values: Vec<T>,
+    /// Where each vehicle's axles start in `values`, and one past the last.
+    starts: Vec<usize>,
+}
+
+impl<T: Clone + Default> PerAxle<T> {
+    /// Zeros (defaults) for a consist with these axle counts per vehicle.
+    pub fn zeros(axles: &[usize]) -> Self {
+        let mut starts = Vec::with_capacity(axles.len() + 1);
+        let mut n = 0;
+        starts.push(0);
+        for &k in axles {
+            n += k;
+            starts.push(n);
+        }
+        PerAxle { values: vec![T::default(); n], starts }
+    }
+    /// Vehicles.
+    pub fn len(&self) -> usize {
+        self.starts.len().saturating_sub(1)
+    }
+    /// Whether there are no vehicles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Vehicle i's axles, if there is a vehicle i.
+    pub fn get(&self, i: usize) -> Option<&[T]> {
+        (i < self.len()).then(|| &self.values[self.starts[i]..self.starts[i + 1]])
+    }
+    /// The first vehicle's axles.
+    pub fn first(&self) -> Option<&[T]> {
+        self.get(0)
+    }
+    /// Every vehicle's axles, front first.
+    pub fn iter(&self) -> impl Iterator<Item = &[T]> + '_ {
+        self.starts.windows(2).map(|w| &self.values[w[0]..w[1]])
+    }
+    /// Every vehicle's axles as vectors (an answer's shape).
+    pub fn to_rows(&self) -> Vec<Vec<T>> {
+        self.iter().map(<[T]>::to_vec).collect()
+    }
+}
+
+impl<T> std::ops::Index<usize> for PerAxle<T> {
+    type Output = [T];
+    fn index(&self, i: usize) -> &[T] {
+        &self.values[self.starts[i]..self.starts[i + 1]]
+    }
+}
+
+impl<T> std::ops::IndexMut<usize> for PerAxle<T> {
+    fn index_mut(&mut self, i: usize) -> &mut [T] {
+        let (a, b) = (self.starts[i], self.starts[i + 1]);
+        &mut self.values[a..b]
+    }
+}
+
 /// What the prediction layer reads off a state: per axle, per coupler, per vehicle.
 #[derive(Clone, Debug, Default)]
 pub struct Observation {
     /// Adhesion-normalized creep force `|F_cr|/(μN)` per axle, vehicle by vehicle, front first.
-    pub normalized_creep: Vec<Vec<f64>>,
+    pub normalized_creep: PerAxle,
     /// Longitudinal creepage ξ per axle (positive while braking).
-    pub creepage: Vec<Vec<f64>>,
+    pub creepage: PerAxle,
     /// Normal load per axle, both wheels (N).
-    pub axle_load_n: Vec<Vec<f64>>,
+    pub axle_load_n: PerAxle,
     /// Forward speed of each axle (m/s).
-    pub axle_speed_mps: Vec<Vec<f64>>,
+    pub axle_speed_mps: PerAxle,
     /// μ under each axle.
-    pub mu: Vec<Vec<f64>>,
+    pub mu: PerAxle,
     /// Dynamic-brake torque per locomotive axle (N·m); zero on wagons.
-    pub dynamic_torque_nm: Vec<Vec<f64>>,
+    pub dynamic_torque_nm: PerAxle,
     /// Air-brake torque per axle (N·m).
-    pub air_torque_nm: Vec<Vec<f64>>,
+    pub air_torque_nm: PerAxle,
     /// Per vehicle, whether its axles all roll at one speed with no creepage to report (a
     /// rigid group wagon's, [`crate::engine::model::lumped::Lumped::observe_rolling`]): the
     /// recorder then takes only their peaks. False wherever a model does not say.
@@ -67,7 +129,7 @@ pub struct Observation {
 impl Observation {
     /// Zeroed storage for a consist with these axle counts per vehicle, front first.
     pub fn for_consist(axles: &[usize]) -> Self {
-        let per_axle: Vec<Vec<f64>> = axles.iter().map(|&k| vec![0.0; k]).collect();
+        let per_axle = PerAxle::zeros(axles);
         Observation {
             normalized_creep: per_axle.clone(),
             creepage: per_axle.clone(),

@@ -2,7 +2,7 @@
 
 use super::{ADHESION_LIMIT, COUPLER_LIMIT_KN, CREEP_STATS_MIN_SPEED_MPS, LOCKUP_DWELL_S};
 use crate::engine::control::MeasurementKind;
-use crate::engine::model::{Observation, WorkTerms};
+use crate::engine::model::{Observation, PerAxle, WorkTerms};
 use crate::engine::prediction::{
     ControlLaw, ControllerReport, CouplerPeak, EnergyAudit, NotStoppedReason, PneumaticReport, Prediction,
     SolverReport, Trace,
@@ -53,14 +53,14 @@ impl Tracking {
 
 /// Creep statistics over all axles, vehicle by vehicle, front first.
 pub(super) struct Creep {
-    pub(super) peak_by_axle: Vec<Vec<f64>>,
+    pub(super) peak_by_axle: PerAxle,
     pub(super) max_creepage: f64,
     /// Time any axle spent at the adhesion limit (s).
     pub(super) at_limit_s: f64,
     /// Time each axle has been at the limit without a break (s).
-    pub(super) dwell: Vec<Vec<f64>>,
+    pub(super) dwell: PerAxle,
     /// Whether each axle was at the adhesion limit at the previous step end.
-    pub(super) was_at_limit: Vec<Vec<bool>>,
+    pub(super) was_at_limit: PerAxle<bool>,
     pub(super) any_was_at_limit: bool,
     pub(super) lockup: bool,
     /// Whether each vehicle had a wheel that slid.
@@ -75,11 +75,11 @@ pub(super) struct Creep {
 impl Creep {
     pub(super) fn new(axles: &[usize], lockup_creepage: f64, distance_only: bool) -> Self {
         Self {
-            peak_by_axle: axles.iter().map(|&k| vec![0.0; k]).collect(),
+            peak_by_axle: PerAxle::zeros(axles),
             max_creepage: 0.0,
             at_limit_s: 0.0,
-            dwell: axles.iter().map(|&k| vec![0.0; k]).collect(),
-            was_at_limit: axles.iter().map(|&k| vec![false; k]).collect(),
+            dwell: PerAxle::zeros(axles),
+            was_at_limit: PerAxle::zeros(axles),
             any_was_at_limit: false,
             lockup: false,
             locked_vehicle: vec![false; axles.len()],
@@ -327,7 +327,7 @@ impl Recorder {
             initial_speed_kmh: mps_to_kmh(s.initial_speed_mps),
             train_mass_t: s.vehicles.iter().map(|v| v.total_mass_kg()).sum::<f64>() / 1000.0,
             max_normalized_creep: creep.peak_by_axle.iter().flatten().copied().fold(0.0, f64::max),
-            peak_normalized_creep_by_axle: creep.peak_by_axle,
+            peak_normalized_creep_by_axle: creep.peak_by_axle.to_rows(),
             wheel_lockup: creep.lockup,
             lockup_vehicles: (0..creep.locked_vehicle.len()).filter(|&v| creep.locked_vehicle[v]).collect(),
             train_length_m: s.train_length_m(),
@@ -414,7 +414,7 @@ pub(super) fn push_sample(tr: &mut Trace, t: f64, o: &Observation) {
     tr.time_s.push(t);
     tr.distance_m.push(o.front_position_m);
     tr.speed_kmh.push(mps_to_kmh(o.mean_speed_mps));
-    let first_axle = |m: &Vec<Vec<f64>>| m.first().and_then(|a| a.first()).copied().unwrap_or(0.0);
+    let first_axle = |m: &crate::engine::model::PerAxle| m.first().and_then(|a| a.first()).copied().unwrap_or(0.0);
     tr.braking_torque_nm.push(first_axle(&o.dynamic_torque_nm) + first_axle(&o.air_torque_nm));
     if let Some(i) = o.motor_current_a {
         tr.motor_current_a.push(i);
