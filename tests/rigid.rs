@@ -141,19 +141,22 @@ fn rigid_agrees_with_hybrid_with_the_dynamic_brake() {
     agrees("2 ES44AC dynamic brake + 40 air", &scenario(&r));
 }
 
-#[test]
-fn a_sliding_wagon_slides_at_rigid_fidelity_too() {
-    // Single-capacity empties (NBR 0.274, tests/enforcement.rs) in emergency on μ 0.06: the
-    // group finds them at their limit, and the repeated run slides them one by one.
-    let r = json!({
+/// Single-capacity empties (NBR 0.274, tests/enforcement.rs) in emergency on μ 0.06: the group
+/// finds them at their limit, and the repeated run slides them one by one.
+fn sliding_empties() -> Scenario {
+    scenario(&json!({
         "consist": [{"preset": "locomotive_es44ac", "count": 1},
                     {"preset": "covered_hopper_empty", "count": 5, "brake": {"net_braking_ratio": 0.274}},
                     {"preset": "covered_hopper_loaded", "count": 5}],
         "initial_speed_kmh": 60.0,
         "adhesion": {"constant": 0.06},
         "braking": {"dynamic_brake": false, "pneumatic": {"application": "emergency"}},
-    });
-    let s = scenario(&r);
+    }))
+}
+
+#[test]
+fn a_sliding_wagon_slides_at_rigid_fidelity_too() {
+    let s = sliding_empties();
     agrees("1 + 5 single-capacity empties + 5 loaded, emergency on μ 0.06", &s);
     let rigid = at(&s, Fidelity::Rigid);
     assert!(rigid.wheel_lockup, "the empties slide");
@@ -254,15 +257,7 @@ fn a_distance_only_run_stops_where_the_full_run_does() {
     distance_only_agrees("mixed library consist, DP, dynamic brake", &scenario(&mixed));
     // Empties that slide (the group finds them at their limit, the run is repeated), and
     // empties near their limit on a descent, every car with its own sampled brake and mass.
-    let slide = json!({
-        "consist": [{"preset": "locomotive_es44ac", "count": 1},
-                    {"preset": "covered_hopper_empty", "count": 5, "brake": {"net_braking_ratio": 0.274}},
-                    {"preset": "covered_hopper_loaded", "count": 5}],
-        "initial_speed_kmh": 60.0,
-        "adhesion": {"constant": 0.06},
-        "braking": {"dynamic_brake": false, "pneumatic": {"application": "emergency"}},
-    });
-    let s = scenario(&slide);
+    let s = sliding_empties();
     distance_only_agrees("sliding single-capacity empties", &s);
     assert!(run(&s.for_distance()).wheel_lockup, "the empties slide in a distance-only run too");
     let mut near = oracle(2, 50, "emergency", -8.0, false);
