@@ -72,10 +72,10 @@ struct Group {
     bound: Bound,
 }
 
-/// How close to its adhesion limit a wagon may come in a distance-only observation's reading
-/// of its cylinder ([`Group::cylinder_kpa`]) and still be taken as rolling without the exact
-/// reading: that reading differs from the exact exponential by a few units in the last place
-/// of the target pressure, ten thousand times less than this.
+/// How close to its adhesion limit a wagon may come in a distance-only observation's readings
+/// (its cylinder at one exponential per observation, [`Group::cylinder_kpa`], or the group's
+/// [`Bound`]) and still be taken as rolling without the exact reading: both differ from the
+/// exact arithmetic by rounding, some 1e-15 of the forces compared, a million times less.
 const SCREEN_MARGIN: f64 = 1.0 - 1e-9;
 
 /// The least and the most of one term over the group's wagons and axles.
