@@ -262,7 +262,8 @@ pub struct Prediction {
     /// Energy audit, when asked for.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub energy_audit: Option<EnergyAudit>,
-    /// Closed-loop control performance, with MRAC.
+    /// Closed-loop control performance, under MRAC or PID where the dynamic brake is credited;
+    /// null otherwise (no controller runs without a motor to command).
     pub controller: Option<ControllerReport>,
     /// The stopping distance under the request's `uncertainty` (ptc.md), when it has one; the
     /// rest of the Prediction is the nominal run.
