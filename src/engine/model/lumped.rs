@@ -694,38 +694,73 @@ impl Lumped {
         let n_ax = self.axles.min(MAX_AXLES);
         let demand = ld.demand_n;
         let i = self.index;
-        let (dyn_nm, air_nm) = (dynb.force_n * self.r0_m, w.air_nm + w.shoe_n * self.r0_m);
-        let nc = &mut o.normalized_creep[i][..n_ax];
-        let cr = &mut o.creepage[i][..n_ax];
-        let load = &mut o.axle_load_n[i][..n_ax];
-        let speed = &mut o.axle_speed_mps[i][..n_ax];
-        let mu = &mut o.mu[i][..n_ax];
-        let dt = &mut o.dynamic_torque_nm[i][..n_ax];
-        let at = &mut o.air_torque_nm[i][..n_ax];
-        let mut shoe = 0.0;
-        for q in 0..n_ax {
-            let cap = w.mu.mu * ld.axle_n[q];
-            let fnorm = if ld.slides[q] { 1.0 } else { demand.abs() / cap };
-            nc[q] = fnorm;
-            cr[q] = if fnorm >= 1.0 {
+        let shared = Shared {
+            speed_mps: v,
+            mu: w.mu.mu,
+            dynamic_nm: dynb.force_n * self.r0_m,
+            air_nm: w.air_nm + w.shoe_n * self.r0_m,
+            shoe_n: w.shoe_n,
+        };
+        self.write_rows(o, n_ax, shared, |q| {
+            let load = ld.axle_n[q];
+            let fnorm = if ld.slides[q] { 1.0 } else { demand.abs() / (w.mu.mu * load) };
+            let cr = if fnorm >= 1.0 {
                 1.0
-            } else if !creepage.read(0.5 * ld.axle_n[q], w.mu.mu, &env.ellipse) {
+            } else if !creepage.read(0.5 * load, w.mu.mu, &env.ellipse) {
                 0.0
             } else {
-                creepage_for(fnorm, 0.5 * ld.axle_n[q], &env.ellipse, w.mu.mu)
+                creepage_for(fnorm, 0.5 * load, &env.ellipse, w.mu.mu)
             };
-            load[q] = ld.axle_n[q];
-            speed[q] = v;
-            mu[q] = w.mu.mu;
-            dt[q] = dyn_nm;
-            at[q] = air_nm;
-            shoe += w.shoe_n.min(cap);
-        }
-        o.shoe_force_n += shoe;
+            (fnorm, cr, load)
+        });
         debug_assert_eq!(w.cylinder_kpa.to_bits(), env.cylinder_kpa(i, t).to_bits(), "the wheel is at t");
         if let Some(c) = o.cylinder_kpa.get_mut(i) {
             *c = w.cylinder_kpa;
         }
+    }
+}
+
+/// What all of one lumped vehicle's axles report alike in an observation ([`Lumped::write_rows`]).
+#[derive(Clone, Copy, Debug)]
+struct Shared {
+    speed_mps: f64,
+    mu: f64,
+    /// Dynamic-brake torque per axle (N·m).
+    dynamic_nm: f64,
+    /// Air-brake torque per axle (N·m).
+    air_nm: f64,
+    /// Each shoe's retarding force at the tread (N).
+    shoe_n: f64,
+}
+
+impl Lumped {
+    /// Its first `n` axles' rows of `o`: each axle's normalized creep, creepage and load from
+    /// `axle(q)`, the rest from `shared`; its shoes' force at the treads (each up to its axle's
+    /// μN) added to the train's. The one writer of a lumped vehicle's rows, for the general
+    /// observation and the rigid group's rolling one.
+    #[inline(always)]
+    fn write_rows(&self, o: &mut Observation, n: usize, shared: Shared, axle: impl Fn(usize) -> (f64, f64, f64)) {
+        let i = self.index;
+        let nc = &mut o.normalized_creep[i][..n];
+        let cr = &mut o.creepage[i][..n];
+        let loads = &mut o.axle_load_n[i][..n];
+        let speed = &mut o.axle_speed_mps[i][..n];
+        let mus = &mut o.mu[i][..n];
+        let dt = &mut o.dynamic_torque_nm[i][..n];
+        let at = &mut o.air_torque_nm[i][..n];
+        let mut shoe = 0.0;
+        for q in 0..n {
+            let (fnorm, creepage, load) = axle(q);
+            nc[q] = fnorm;
+            cr[q] = creepage;
+            loads[q] = load;
+            speed[q] = shared.speed_mps;
+            mus[q] = shared.mu;
+            dt[q] = shared.dynamic_nm;
+            at[q] = shared.air_nm;
+            shoe += shared.shoe_n.min(shared.mu * load);
+        }
+        o.shoe_force_n += shoe;
     }
 }
 
@@ -928,29 +963,17 @@ impl Lumped {
         // the sum's bits (a zero's sign included) are that path's.
         let f_slide = demand.signum() * 0.0;
         let rail_n = rolling * demand + f_slide + k * r.frr_n + r.drag_n;
-        let (dyn_nm, air_nm) = (DynamicBrake::default().force_n * self.r0_m, alike.air_nm + r.shoe_n * self.r0_m);
-        let nc = &mut o.normalized_creep[i][..n];
-        let cr = &mut o.creepage[i][..n];
-        let loads = &mut o.axle_load_n[i][..n];
-        let speed = &mut o.axle_speed_mps[i][..n];
-        let mus = &mut o.mu[i][..n];
-        let dt = &mut o.dynamic_torque_nm[i][..n];
-        let at = &mut o.air_torque_nm[i][..n];
-        let mut shoe = 0.0;
-        for q in 0..n {
-            let load = r.axle_n[q];
-            let cap = r.mu.mu * load;
-            let fnorm = demand.abs() / cap;
-            nc[q] = fnorm;
-            cr[q] = if fnorm >= 1.0 { 1.0 } else { 0.0 };
-            loads[q] = load;
-            speed[q] = v;
-            mus[q] = r.mu.mu;
-            dt[q] = dyn_nm;
-            at[q] = air_nm;
-            shoe += r.shoe_n.min(cap);
-        }
-        o.shoe_force_n += shoe;
+        let shared = Shared {
+            speed_mps: v,
+            mu: r.mu.mu,
+            dynamic_nm: DynamicBrake::default().force_n * self.r0_m,
+            air_nm: alike.air_nm + r.shoe_n * self.r0_m,
+            shoe_n: r.shoe_n,
+        };
+        self.write_rows(o, n, shared, |q| {
+            let fnorm = demand.abs() / (r.mu.mu * r.axle_n[q]);
+            (fnorm, if fnorm >= 1.0 { 1.0 } else { 0.0 }, r.axle_n[q])
+        });
         if let Some(c) = o.cylinder_kpa.get_mut(i) {
             *c = r.cylinder_kpa;
         }
