@@ -54,10 +54,10 @@ pub struct GradeCache {
 }
 
 impl GradeCache {
-    /// The gradient (‰) under every body of the span, where [`GradeCache::over`] found it one
-    /// value there with no curves.
-    pub fn uniform_permille(&self) -> Option<f64> {
-        self.uniform.map(|(_, _, (gp, _))| gp)
+    /// Whether [`GradeCache::over`] found the gradient one value under every body of the span,
+    /// with no curves.
+    pub fn is_uniform(&self) -> bool {
+        self.uniform.is_some()
     }
 
     /// A cache for bodies between track positions `from_m` and `to_m`: where no gradient row
@@ -79,8 +79,9 @@ impl Track {
     /// [`Track::force_at`], the incline of the body before taken again where this one stands
     /// on the same gradient and slope and there are no curves (its mass then scales the same
     /// sine and cosine): a long train's wagons on a grade, whose arctangent, sine and cosine
-    /// each were a third of a rigid stop on a descent, and still were with a mass of its own
-    /// per wagon (a sample's per-car factors) while the cache asked for the same mass too.
+    /// each were a third of a rigid stop on a descent. The cache is keyed by the gradient
+    /// alone: keyed by the mass too, it missed at every wagon of a sample whose cars each
+    /// carry a mass of their own (the per-car factors).
     pub fn force_at_cached(&self, x: f64, mass_kg: f64, g: f64, cache: &mut GradeCache) -> (f64, f64) {
         if !self.curves.is_empty() {
             return self.force_at(x, mass_kg, g);

@@ -17,8 +17,9 @@ use super::solver::System;
 use crate::engine::control::MeasurementKind;
 
 /// One number per axle, vehicle by vehicle, front first, in one allocation: `rows[i]` is
-/// vehicle i's axles. A consist's observation has seven of them, and as a vector per vehicle
-/// they were 700 allocations per run for 100 cars, a sixth of a distance-only rigid stop.
+/// vehicle i's axles. A consist's observation has seven of them and the recorder three; as a
+/// vector per vehicle they were 1,000 allocations per run for 100 cars, a tenth of a
+/// distance-only rigid stop's instructions (2.61 against 2.34 M).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PerAxle<T = f64> {
     values: Vec<T>,
