@@ -344,12 +344,12 @@ impl RigidModel {
     }
 
     /// Whether [`Bound`] shows that no wagon of the group reaches its adhesion limit at this
-    /// observation (t, the train's displacement s, speed v, its acceleration a, `e_t` as in
-    /// [`Group::cylinder_kpa`]), the bound's two sides [`SCREEN_MARGIN`] apart. False where it
+    /// observation (at `alike`'s time, the train's displacement s, speed v, its acceleration a,
+    /// `e_t` as in [`Group::cylinder_kpa`]), the bound's two sides [`SCREEN_MARGIN`] apart. False where it
     /// cannot say: μ depending on position, the gradient not one value under the group, or
     /// the train not moving forward.
-    fn group_clear(&self, alike: &Alike, grade: &GradeCache, t: f64, s: f64, v: f64, a: f64, e_t: f64) -> bool {
-        let (g, b) = (&self.group, &self.group.bound);
+    fn group_clear(&self, alike: &Alike, grade: &GradeCache, s: f64, v: f64, a: f64, e_t: f64) -> bool {
+        let (g, b, t) = (&self.group, &self.group.bound, alike.t_s);
         let Some(mu) = alike.mu else { return false };
         if alike.air_nm < 0.0 {
             return false;
@@ -550,7 +550,7 @@ impl TrainModel for RigidModel {
         // distance-only run (no rows, no couplers): all of them at once where the bound shows
         // none does, else each one at the one-exponential reading of its cylinder, read
         // exactly where that is not clear of its limit.
-        let clear = distance_only && self.group_clear(&alike, &grade, t, s, v, a, e_t);
+        let clear = distance_only && self.group_clear(&alike, &grade, s, v, a, e_t);
         if clear {
             for &i in self.group.members.iter().filter(|&&i| i != 0) {
                 o.rolling_uniformly[i] = true;
@@ -676,7 +676,7 @@ mod tests {
                 for a in [-2.0, -1.0, -0.4, -0.1, 0.0, 0.3] {
                     let alike = Alike::at(s, &m.env, t, v);
                     let mut grade = if m.env.level { GradeCache::default() } else { m.grade_cache(0.0) };
-                    let clear = m.group_clear(&alike, &grade, t, 0.0, v, a, m.group.decay(t));
+                    let clear = m.group_clear(&alike, &grade, 0.0, v, a, m.group.decay(t));
                     let rolls = m.group.members.iter().filter(|&&i| i != 0).all(|&i| {
                         let kpa = m.env.cylinder_kpa(i, t);
                         m.lumped[i].rolling_at(&m.env, &alike, &mut grade, kpa, 0.0, v, a, 1.0).is_some()
