@@ -292,9 +292,7 @@ mod tests {
     #[test]
     fn both_placements_carry_the_same_train() {
         for v in variants() {
-            let r = request(&v);
-            let count: u64 = r["consist"].as_array().unwrap().iter().map(|e| e["count"].as_u64().unwrap()).sum();
-            assert_eq!(count, 103, "{}", v.name);
+            assert_eq!(super::super::vehicles_in(&request(&v)), 103, "{}", v.name);
         }
     }
 

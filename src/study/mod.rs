@@ -16,3 +16,11 @@ pub mod slide;
 
 pub use error::StudyError;
 pub mod seed;
+
+/// Vehicles in a study's request (the sum of its consist entries' counts), for the studies'
+/// tests that every arrangement they compare carries the same train.
+#[cfg(test)]
+fn vehicles_in(request: &serde_json::Value) -> u64 {
+    let entries = request["consist"].as_array().into_iter().flatten();
+    entries.map(|e| e["count"].as_u64().unwrap_or(0)).sum()
+}
